@@ -1,0 +1,69 @@
+site_name: sutton
+site_description: Sutton & Barto's reinforcement learning algorithms, faithful to the book and fast.
+repo_name: sutton
+docs_dir: docs
+exclude_docs: |
+  node_modules/
+  hooks/
+  package.json
+  package-lock.json
+
+theme:
+  name: material
+  features:
+    - content.code.copy
+    - navigation.sections
+  palette:
+    primary: indigo
+
+hooks:
+  - docs/hooks/katex.py
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - md_in_html
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.details
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+
+extra_css:
+  - assets/katex/katex.min.css
+extra_javascript:
+  - assets/katex/katex.min.js
+  - assets/katex/contrib/auto-render.min.js
+  - javascripts/katex-init.js
+
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          options:
+            docstring_style: google
+            show_source: true
+            show_root_heading: true
+            heading_level: 2
+            members_order: source
+            filters: ["!^_"]
+
+nav:
+  - Home: index.md
+  - Chapter 4 (Dynamic programming): chapter4.md
+  - Experiments: experiments.md
+  - Exercises: exercises.md
+  - Design: design.md
+  - API:
+      - sutton.mdp: api/mdp.md
+      - sutton.models: api/models.md
+      - sutton.dp: api/dp.md
+      - sutton.policies: api/policies.md
+      - sutton.experiments: api/experiments.md

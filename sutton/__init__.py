@@ -1,0 +1,35 @@
+"""sutton: the core algorithms of Sutton & Barto's *Reinforcement Learning: An Introduction*.
+
+The public API is re-exported here; each chapter also has its own module
+(``sutton.dp``, ``sutton.mc``, ``sutton.td``, ``sutton.dqn``, ``sutton.pg``).
+"""
+
+from sutton import models
+from sutton.dp import (
+    ConvergenceError,
+    policy_evaluation,
+    policy_improvement,
+    policy_iteration,
+    q_from_v,
+    value_iteration,
+)
+from sutton.mdp import InvalidMDPError, TabularEnv, TabularMDP
+from sutton.policies import epsilon_greedy_action, epsilon_greedy_policy, greedy_policy
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "models",
+    "TabularMDP",
+    "TabularEnv",
+    "InvalidMDPError",
+    "ConvergenceError",
+    "policy_evaluation",
+    "q_from_v",
+    "policy_improvement",
+    "policy_iteration",
+    "value_iteration",
+    "greedy_policy",
+    "epsilon_greedy_policy",
+    "epsilon_greedy_action",
+]

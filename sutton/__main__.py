@@ -1,0 +1,3 @@
+from sutton.cli import main
+
+raise SystemExit(main())

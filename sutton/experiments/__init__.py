@@ -1,0 +1,168 @@
+"""The experiments registry: every reproduced figure (book) or experiment (seed notebook).
+
+Each module in this package registers one :class:`Experiment`. An experiment is three plain
+functions:
+
+* ``run(seed, quick) -> dict``: one seed's data (JSON-able: numbers, lists, numpy arrays);
+* ``summarize(runs, quick) -> dict``: the summary numbers over all seeds (printed and saved);
+* ``plot(runs, summary, out_dir) -> list[Path]``: the figure(s), written as PNG.
+
+:func:`run_experiment` runs the seeds (in parallel processes when ``jobs > 1``), then
+summarises, saves ``results.json`` and draws the figures. ``python -m sutton`` drives it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+import json
+import pkgutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+__all__ = ["Experiment", "register", "get", "all_experiments", "run_experiment", "progress", "ExperimentOutput"]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A reproducible experiment: a book figure or a seed-notebook run.
+
+    Attributes:
+        name: the CLI name, e.g. ``book-4.1-gridworld`` or ``seed-dqn-cartpole``.
+        title: one line, e.g. ``"Figure 4.1: iterative policy evaluation on the grid world"``.
+        chapter: the book chapter it belongs to (``reproduce --chapter N`` selects on it).
+        run: ``run(seed, quick) -> dict``, one seed's data.
+        summarize: ``summarize(runs, quick) -> dict``, summary numbers over all seeds.
+        plot: ``plot(runs, summary, out_dir) -> list[Path]``, writes the figures.
+        default_seeds: how many seeds ``run`` uses when ``--seeds`` is not given.
+        description: a paragraph for ``list`` and the docs.
+    """
+
+    name: str
+    title: str
+    chapter: int
+    run: Callable[[int, bool], dict]
+    summarize: Callable[[list[dict], bool], dict]
+    plot: Callable[[list[dict], dict, Path], list[Path]]
+    default_seeds: int = 1
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class ExperimentOutput:
+    """What :func:`run_experiment` returns: the per-seed data, the summary and the files written."""
+
+    experiment: Experiment
+    runs: list[dict]
+    summary: dict
+    files: list[Path] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+_REGISTRY: dict[str, Experiment] = {}
+_DISCOVERED = False
+_SHOW_PROGRESS = True
+
+
+def register(experiment: Experiment) -> Experiment:
+    """Add an experiment to the registry (called at import time by each experiment module)."""
+    if experiment.name in _REGISTRY and _REGISTRY[experiment.name].run is not experiment.run:
+        raise ValueError(f"two experiments are named {experiment.name!r}")
+    _REGISTRY[experiment.name] = experiment
+    return experiment
+
+
+def _discover() -> None:
+    global _DISCOVERED
+    if not _DISCOVERED:
+        for module in pkgutil.iter_modules(__path__):
+            if not module.name.startswith("_"):
+                importlib.import_module(f"{__name__}.{module.name}")
+        _DISCOVERED = True
+
+
+def all_experiments() -> list[Experiment]:
+    """Every registered experiment, sorted by chapter, then name."""
+    _discover()
+    return sorted(_REGISTRY.values(), key=lambda e: (e.chapter, e.name))
+
+
+def get(name: str) -> Experiment:
+    """The experiment called ``name``; a ``KeyError`` listing close matches when there is none."""
+    _discover()
+    if name not in _REGISTRY:
+        close = difflib.get_close_matches(name, _REGISTRY, n=5, cutoff=0.4)
+        hint = f" Did you mean: {', '.join(close)}?" if close else ""
+        raise KeyError(f"unknown experiment {name!r}.{hint} Run 'python -m sutton list' to see them all.")
+    return _REGISTRY[name]
+
+
+def progress(iterable: Iterable, total: int | None = None, desc: str = "", **kwargs: Any) -> Iterable:
+    """Wrap a long loop in a tqdm progress bar (plain iteration in worker processes)."""
+    if not _SHOW_PROGRESS:
+        return iterable
+    from tqdm.auto import tqdm
+
+    return tqdm(iterable, total=total, desc=desc, leave=False, dynamic_ncols=True, mininterval=0.5, **kwargs)
+
+
+def _run_seed_quietly(name: str, seed: int, quick: bool) -> dict:
+    """Entry point of a worker process: no progress bars there, they would interleave."""
+    global _SHOW_PROGRESS
+    _SHOW_PROGRESS = False
+    return get(name).run(seed, quick)
+
+
+def run_experiment(
+    name: str,
+    seeds: int | None = None,
+    jobs: int = 1,
+    out: str | Path | None = "results",
+    quick: bool = False,
+) -> ExperimentOutput:
+    """Run an experiment for seeds ``0 .. seeds-1``, summarise it, save JSON and PNG under ``out/name``.
+
+    Args:
+        name: a registered experiment name.
+        seeds: how many seeds (the experiment's ``default_seeds`` when omitted).
+        jobs: worker processes (joblib); 1 runs in this process with progress bars.
+        out: output folder; ``None`` saves nothing.
+        quick: a small version that runs in seconds (for tests and smoke runs).
+    """
+    experiment = get(name)
+    n_seeds = experiment.default_seeds if seeds is None else seeds
+    if n_seeds < 1:
+        raise ValueError(f"seeds must be at least 1, got {n_seeds}")
+    if jobs < 1:
+        raise ValueError(f"jobs must be at least 1, got {jobs}")
+    start = time.perf_counter()
+    if jobs == 1 or n_seeds == 1:
+        runs = [experiment.run(seed, quick) for seed in progress(range(n_seeds), desc=f"{name} seeds", disable=n_seeds == 1)]
+    else:
+        from joblib import Parallel, delayed
+
+        runs = Parallel(n_jobs=jobs)(delayed(_run_seed_quietly)(name, seed, quick) for seed in range(n_seeds))
+    summary = experiment.summarize(runs, quick)
+    files: list[Path] = []
+    if out is not None:
+        out_dir = Path(out) / name
+        out_dir.mkdir(parents=True, exist_ok=True)
+        results = {"experiment": name, "title": experiment.title, "seeds": n_seeds, "quick": quick,
+                   "summary": summary, "runs": runs}
+        (out_dir / "results.json").write_text(json.dumps(results, default=_to_json, indent=1))
+        files = [out_dir / "results.json", *experiment.plot(runs, summary, out_dir)]
+    return ExperimentOutput(experiment, runs, summary, files, time.perf_counter() - start)
+
+
+def _to_json(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"cannot save {type(value).__name__} as JSON")

@@ -1,0 +1,338 @@
+"""Finite MDPs: the four-argument dynamics p(s', r | s, a) of the book's eq. 3.2.
+
+A :class:`TabularMDP` stores the dynamics the way gymnasium's toy-text environments do:
+``mdp.transitions[s][a]`` is a list of outcomes ``(probability, next_state, reward,
+terminated)``. From that list it derives, once, the arrays that vectorised code needs:
+
+* ``R[s, a]``: the expected immediate reward, sum over outcomes of ``probability * reward``;
+* ``next_states[s, a, k]`` / ``next_probs[s, a, k]``: the non-terminating outcomes of (s, a),
+  padded to a common length ``K`` (a sparse form of ``P``: a terminating outcome contributes
+  its reward and no bootstrapped value, which is the book's convention ``V(terminal) = 0``);
+* ``P[s, a, s']``: the same continuation probabilities as a dense array (computed on first use);
+* ``action_mask[s, a]``: which actions exist in state ``s`` (states may have fewer actions
+  than ``n_actions``, as in the gambler's problem; actions are always ``0 .. k-1``).
+
+Why the sparse form: FrozenLake and Taxi have at most three successors per (s, a), so
+``(next_probs * V[next_states]).sum(-1)`` costs ``O(S A K)`` where a dense ``P @ V`` costs
+``O(S A S)``.
+
+Terminal states. gymnasium marks termination on the *transition* (``terminated=True``), not
+on the state. A state that can only be entered by a terminating transition (FrozenLake's holes
+and goal, CliffWalking's goal) is never acted in, so :meth:`TabularMDP.from_gymnasium` makes
+it absorbing with zero reward; its value is then exactly 0, as in the book.
+"""
+
+from __future__ import annotations
+
+import bisect
+from functools import cached_property
+from typing import Any, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+__all__ = ["Outcome", "InvalidMDPError", "TabularMDP", "TabularEnv"]
+
+Outcome = tuple[float, int, float, bool]
+
+_PROBABILITY_TOLERANCE = 1e-9
+
+
+class InvalidMDPError(ValueError):
+    """A model whose dynamics are not a valid p(s', r | s, a); the message names the state and action."""
+
+
+class TabularMDP:
+    """A finite MDP given by its dynamics p(s', r | s, a) (book §3.1, eq. 3.2).
+
+    Args:
+        transitions: ``transitions[s][a]`` is a non-empty sequence of outcomes
+            ``(probability, next_state, reward, terminated)`` whose probabilities sum to 1.
+            Every state needs at least one action; state ``s`` has actions
+            ``0 .. len(transitions[s]) - 1``. A dict ``{s: {a: [...]}}`` (gymnasium's ``P``)
+            is accepted too.
+        initial: start-state distribution, shape ``(n_states,)``; uniform over the
+            non-terminal states when omitted.
+        labels: one readable label per state (a grid cell ``(row, col)``, a Blackjack
+            tuple, ...); the state index when omitted.
+        name: a short name used in messages and plots.
+
+    Raises:
+        InvalidMDPError: negative or NaN probabilities, probabilities that do not sum to 1
+            (within 1e-9), next states out of range, NaN or infinite rewards, a state with no
+            actions or an action with no outcomes; the message names the state and action.
+
+    Example:
+        >>> mdp = TabularMDP([[[(0.5, 0, 1.0, False), (0.5, 0, 0.0, True)]]], name="coin")
+        >>> mdp.R
+        array([[0.5]])
+        >>> mdp.P
+        array([[[0.5]]])
+    """
+
+    def __init__(
+        self,
+        transitions: Sequence[Sequence[Sequence[Outcome]]] | dict,
+        initial: Sequence[float] | np.ndarray | None = None,
+        labels: Sequence[Any] | None = None,
+        name: str = "",
+    ) -> None:
+        self.name = name
+        self.transitions = _validated(transitions)
+        self.n_states = len(self.transitions)
+        self.n_actions = max(len(actions) for actions in self.transitions)
+        self._derive_arrays()
+        self.initial = self._validated_initial(initial)
+        self.labels = list(range(self.n_states)) if labels is None else list(labels)
+        if len(self.labels) != self.n_states:
+            raise ValueError(f"labels has {len(self.labels)} entries for {self.n_states} states")
+
+    # ------------------------------------------------------------------ construction
+    def _derive_arrays(self) -> None:
+        n_s, n_a = self.n_states, self.n_actions
+        K = max(
+            1,
+            max(sum(not o[3] for o in outcomes) for actions in self.transitions for outcomes in actions),
+        )
+        self.R = np.zeros((n_s, n_a))
+        self.next_states = np.zeros((n_s, n_a, K), dtype=np.intp)
+        self.next_probs = np.zeros((n_s, n_a, K))
+        self.action_mask = np.zeros((n_s, n_a), dtype=bool)
+        for s, actions in enumerate(self.transitions):
+            for a, outcomes in enumerate(actions):
+                self.action_mask[s, a] = True
+                self.R[s, a] = sum(p * r for p, _, r, _ in outcomes)
+                continuing = [(p, s_next) for p, s_next, _, done in outcomes if not done]
+                for k, (p, s_next) in enumerate(continuing):
+                    self.next_probs[s, a, k] = p
+                    self.next_states[s, a, k] = s_next
+                # Padding points at state s with probability 0: harmless in every sum.
+                self.next_states[s, a, len(continuing):] = s
+        # A terminal state: nothing continues from it and nothing is earned in it.
+        self.terminal = ~np.any(self.next_probs.sum(axis=2) > 0, axis=1) & np.all(
+            np.where(self.action_mask, self.R == 0, True), axis=1
+        )
+
+    def _validated_initial(self, initial) -> np.ndarray:
+        if initial is None:
+            weights = (~self.terminal).astype(float)
+            if weights.sum() == 0:
+                weights[:] = 1.0
+            return weights / weights.sum()
+        initial = np.asarray(initial, dtype=float)
+        if initial.shape != (self.n_states,):
+            raise ValueError(f"initial must have shape ({self.n_states},), got {initial.shape}")
+        if np.any(~np.isfinite(initial)) or np.any(initial < 0):
+            raise ValueError("initial distribution has negative, NaN or infinite entries")
+        if abs(initial.sum() - 1.0) > _PROBABILITY_TOLERANCE:
+            raise ValueError(f"initial distribution sums to {initial.sum():.12g}, not 1")
+        return initial
+
+    @classmethod
+    def from_gymnasium(cls, env: gym.Env, name: str | None = None) -> "TabularMDP":
+        """Read the exact model of a toy-text env (FrozenLake, Taxi, CliffWalking).
+
+        Reads ``env.unwrapped.P`` (``gym.make(...).P`` raises on gymnasium 1.x) and the
+        start distribution ``initial_state_distrib``. Outcomes that name the same next state
+        twice (FrozenLake at the edges) are merged. States that can only be entered by a
+        terminating transition and never start an episode (holes and goals) are made
+        absorbing with zero reward, so that their value is 0.
+
+        Example:
+            >>> import gymnasium as gym
+            >>> mdp = TabularMDP.from_gymnasium(gym.make("FrozenLake-v1"))
+            >>> mdp.n_states, mdp.n_actions, int(mdp.terminal.sum())
+            (16, 4, 5)
+        """
+        base = env.unwrapped
+        P = getattr(base, "P", None)
+        if P is None:
+            raise TypeError(
+                f"{type(base).__name__} has no transition table P; "
+                "from_gymnasium reads toy-text envs such as FrozenLake, Taxi and CliffWalking"
+            )
+        n_states = base.observation_space.n
+        transitions = [
+            [[(float(p), int(s2), float(r), bool(d)) for p, s2, r, d in P[s][a]] for a in sorted(P[s])]
+            for s in range(n_states)
+        ]
+        initial = np.asarray(getattr(base, "initial_state_distrib", np.full(n_states, 1.0 / n_states)), float)
+        transitions = _absorb_terminal_entries(transitions, initial)
+        spec_name = env.spec.id if env.spec is not None else type(base).__name__
+        return cls(transitions, initial=initial, name=name or spec_name)
+
+    # ------------------------------------------------------------------ derived quantities
+    @cached_property
+    def P(self) -> np.ndarray:
+        """Dense continuation probabilities ``P[s, a, s']`` (terminating outcomes excluded)."""
+        P = np.zeros((self.n_states, self.n_actions, self.n_states))
+        s_idx, a_idx, _ = np.indices(self.next_states.shape)
+        np.add.at(P, (s_idx, a_idx, self.next_states), self.next_probs)
+        return P
+
+    def expected_next_value(self, V: np.ndarray) -> np.ndarray:
+        """``sum_{s'} P[s, a, s'] V[s']`` for every (s, a), shape ``(n_states, n_actions)``."""
+        return np.einsum("sak,sak->sa", self.next_probs, V[self.next_states])
+
+    def validate_policy(self, pi: np.ndarray, name: str = "pi") -> np.ndarray:
+        """Check that ``pi`` is a (n_states, n_actions) array of distributions over available actions."""
+        pi = np.asarray(pi, dtype=float)
+        if pi.shape != (self.n_states, self.n_actions):
+            raise ValueError(
+                f"{name} must have shape (n_states, n_actions) = ({self.n_states}, {self.n_actions}), got {pi.shape}"
+            )
+        if np.any(~np.isfinite(pi)) or np.any(pi < 0):
+            raise ValueError(f"{name} has negative, NaN or infinite probabilities")
+        sums = pi.sum(axis=1)
+        bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-8)
+        if bad.size:
+            raise ValueError(f"{name}[{bad[0]}] sums to {sums[bad[0]]:.10g}; every row must sum to 1")
+        if np.any(pi[~self.action_mask] > 0):
+            s, a = np.argwhere((pi > 0) & ~self.action_mask)[0]
+            raise ValueError(f"{name} gives probability to action {a}, which state {s} does not have")
+        return pi
+
+    def uniform_policy(self) -> np.ndarray:
+        """The equiprobable random policy over each state's available actions."""
+        return self.action_mask / self.action_mask.sum(axis=1, keepdims=True)
+
+    def to_env(self, max_episode_steps: int | None = None) -> "TabularEnv":
+        """A gymnasium Env that simulates this MDP (see :class:`TabularEnv`)."""
+        return TabularEnv(self, max_episode_steps=max_episode_steps)
+
+    def __repr__(self) -> str:
+        return f"TabularMDP(name={self.name!r}, n_states={self.n_states}, n_actions={self.n_actions})"
+
+
+class TabularEnv(gym.Env):
+    """A gymnasium Env that samples a :class:`TabularMDP`.
+
+    ``reset(options={"state": s})`` starts the episode in state ``s`` (exploring starts,
+    §5.3); otherwise the start state is drawn from ``mdp.initial``. Outcomes are drawn from
+    precomputed cumulative probabilities with uniforms generated in blocks, so a step costs
+    well under a microsecond of sampling. With ``max_episode_steps`` the episode is
+    truncated (``truncated=True``) after that many steps, as gymnasium's TimeLimit does.
+
+    Example:
+        >>> from sutton.models import gridworld
+        >>> env = gridworld().to_env()
+        >>> s, info = env.reset(seed=0, options={"state": 1})
+        >>> env.step(3)[:3]  # left, into the terminal corner
+        (0, -1.0, True)
+    """
+
+    metadata = {"render_modes": []}
+    _BLOCK = 4096
+
+    def __init__(self, mdp: TabularMDP, max_episode_steps: int | None = None) -> None:
+        if max_episode_steps is not None and max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps}")
+        self.mdp = mdp
+        self.observation_space = gym.spaces.Discrete(mdp.n_states)
+        self.action_space = gym.spaces.Discrete(mdp.n_actions)
+        self.max_episode_steps = max_episode_steps
+        # Per (s, a): cumulative probabilities and outcomes as Python lists (fast to index).
+        self._cumulative = [
+            [np.cumsum([o[0] for o in outcomes]).tolist() for outcomes in actions] for actions in mdp.transitions
+        ]
+        self._outcomes = [
+            [[(int(s2), float(r), bool(d)) for _, s2, r, d in outcomes] for outcomes in actions]
+            for actions in mdp.transitions
+        ]
+        self._initial_cumulative = np.cumsum(mdp.initial)
+        self._uniforms: list[float] = []
+        self._state = 0
+        self._elapsed = 0
+
+    def _uniform(self) -> float:
+        if not self._uniforms:
+            self._uniforms = self.np_random.random(self._BLOCK).tolist()
+        return self._uniforms.pop()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[int, dict]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self._uniforms = []
+        if options and "state" in options:
+            s = options["state"]
+            if not (isinstance(s, (int, np.integer)) and 0 <= s < self.mdp.n_states):
+                raise ValueError(f"options['state'] must be a state index in [0, {self.mdp.n_states}), got {s!r}")
+            self._state = int(s)
+        else:
+            u = self._uniform()
+            self._state = min(int(np.searchsorted(self._initial_cumulative, u, side="right")), self.mdp.n_states - 1)
+        self._elapsed = 0
+        return self._state, {}
+
+    def step(self, action: int) -> tuple[int, float, bool, bool, dict]:
+        s = self._state
+        try:
+            outcomes = self._outcomes[s][action]
+        except (IndexError, TypeError):
+            raise ValueError(
+                f"action {action!r} is not available in state {s} (it has actions 0..{len(self._outcomes[s]) - 1})"
+            ) from None
+        if len(outcomes) == 1:
+            s_next, reward, terminated = outcomes[0]
+        else:
+            k = bisect.bisect_right(self._cumulative[s][action], self._uniform())
+            s_next, reward, terminated = outcomes[min(k, len(outcomes) - 1)]
+        self._state = s_next
+        self._elapsed += 1
+        truncated = self.max_episode_steps is not None and self._elapsed >= self.max_episode_steps and not terminated
+        return s_next, reward, terminated, truncated, {}
+
+
+def _validated(transitions) -> tuple:
+    """Check the outcome lists and merge outcomes that repeat (next_state, reward, terminated)."""
+    if isinstance(transitions, dict):
+        transitions = [
+            [transitions[s][a] for a in sorted(transitions[s])] for s in sorted(transitions)
+        ]
+    if len(transitions) == 0:
+        raise InvalidMDPError("the MDP has no states")
+    n_states = len(transitions)
+    result = []
+    for s, actions in enumerate(transitions):
+        if len(actions) == 0:
+            raise InvalidMDPError(f"state {s} has no actions (give a terminal state one absorbing action)")
+        state_actions = []
+        for a, outcomes in enumerate(actions):
+            where = f"state {s}, action {a}"
+            if len(outcomes) == 0:
+                raise InvalidMDPError(f"{where}: empty outcome list")
+            merged: dict[tuple[int, float, bool], float] = {}
+            for outcome in outcomes:
+                if len(outcome) != 4:
+                    raise InvalidMDPError(f"{where}: outcome {outcome!r} is not (probability, next_state, reward, terminated)")
+                p, s_next, r, done = outcome
+                p, r = float(p), float(r)
+                if not np.isfinite(p) or p < 0:
+                    raise InvalidMDPError(f"{where}: probability {p} is negative or NaN")
+                if not np.isfinite(r):
+                    raise InvalidMDPError(f"{where}: reward {r} is NaN or infinite")
+                if int(s_next) != s_next or not 0 <= int(s_next) < n_states:
+                    raise InvalidMDPError(f"{where}: next state {s_next} is outside [0, {n_states})")
+                key = (int(s_next), r, bool(done))
+                merged[key] = merged.get(key, 0.0) + p
+            total = sum(merged.values())
+            if abs(total - 1.0) > _PROBABILITY_TOLERANCE:
+                raise InvalidMDPError(f"{where}: outcome probabilities sum to {total:.12g}, not 1")
+            state_actions.append(tuple((p, s2, r, d) for (s2, r, d), p in merged.items()))
+        result.append(tuple(state_actions))
+    return tuple(result)
+
+
+def _absorb_terminal_entries(transitions: list, initial: np.ndarray) -> list:
+    """Make absorbing every state entered only by terminating transitions and never started in."""
+    entered_by = np.zeros((len(transitions), 2), dtype=bool)  # columns: continuing, terminating
+    for actions in transitions:
+        for outcomes in actions:
+            for p, s_next, _, done in outcomes:
+                if p > 0:
+                    entered_by[s_next, int(done)] = True
+    absorbing = entered_by[:, 1] & ~entered_by[:, 0] & (initial == 0)
+    return [
+        [[(1.0, s, 0.0, True)] for _ in actions] if absorbing[s] else actions
+        for s, actions in enumerate(transitions)
+    ]

@@ -1,0 +1,71 @@
+"""Policies shared by the chapters: greedy and epsilon-greedy, as arrays and as action choices.
+
+A policy is an array ``pi`` of shape ``(n_states, n_actions)`` whose rows sum to 1; a
+deterministic policy has one-hot rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["greedy_policy", "epsilon_greedy_policy", "epsilon_greedy_action", "policy_actions"]
+
+
+def greedy_policy(Q: np.ndarray, action_mask: np.ndarray | None = None, atol: float = 0.0) -> np.ndarray:
+    """One-hot greedy policy ``argmax_a Q[s, a]``; ties go to the lowest action index.
+
+    Args:
+        Q: action values, shape ``(n_states, n_actions)``.
+        action_mask: which actions exist in each state (all when omitted).
+        atol: actions within ``atol`` of the best count as tied (then the lowest index wins).
+
+    Example:
+        >>> greedy_policy(np.array([[1.0, 2.0], [3.0, 3.0]]))
+        array([[0., 1.],
+               [1., 0.]])
+    """
+    Q = np.asarray(Q, dtype=float)
+    if action_mask is not None:
+        Q = np.where(action_mask, Q, -np.inf)
+    best = Q.max(axis=1, keepdims=True)
+    A = np.argmax(Q >= best - atol, axis=1)
+    pi = np.zeros(Q.shape)
+    pi[np.arange(Q.shape[0]), A] = 1.0
+    return pi
+
+
+def epsilon_greedy_policy(Q: np.ndarray, epsilon: float, action_mask: np.ndarray | None = None) -> np.ndarray:
+    """The epsilon-greedy policy of Q as an array (§5.4, §6.5).
+
+    Each available action gets ``epsilon / |A(s)|``; the greedy action (lowest index among
+    ties) gets the remaining ``1 - epsilon`` on top.
+
+    Example:
+        >>> epsilon_greedy_policy(np.array([[0.0, 1.0]]), 0.1)
+        array([[0.05, 0.95]])
+    """
+    if not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
+    Q = np.asarray(Q, dtype=float)
+    mask = np.ones(Q.shape, dtype=bool) if action_mask is None else np.asarray(action_mask, dtype=bool)
+    explore = mask / mask.sum(axis=1, keepdims=True)
+    return epsilon * explore + (1.0 - epsilon) * greedy_policy(Q, mask)
+
+
+def epsilon_greedy_action(q: np.ndarray, epsilon: float, rng: np.random.Generator) -> int:
+    """Choose an action for one state: with probability epsilon uniformly at random, else greedily.
+
+    Ties in ``q`` go to the lowest index, so the choice is a pure function of ``rng``'s stream.
+
+    Example:
+        >>> epsilon_greedy_action(np.array([0.0, 1.0]), 0.0, np.random.default_rng(0))
+        1
+    """
+    if rng.random() < epsilon:
+        return int(rng.integers(len(q)))
+    return int(np.argmax(q))
+
+
+def policy_actions(pi: np.ndarray) -> np.ndarray:
+    """The action of each state of a deterministic policy (argmax of each row)."""
+    return np.argmax(np.asarray(pi), axis=1)
