@@ -6,9 +6,20 @@ deterministic policy has one-hot rows.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
-__all__ = ["greedy_policy", "epsilon_greedy_policy", "epsilon_greedy_action", "policy_actions"]
+__all__ = [
+    "greedy_policy",
+    "epsilon_greedy_policy",
+    "epsilon_greedy_action",
+    "policy_actions",
+    "Schedule",
+    "as_schedule",
+    "linear_schedule",
+    "exponential_schedule",
+]
 
 
 def greedy_policy(Q: np.ndarray, action_mask: np.ndarray | None = None, atol: float = 0.0) -> np.ndarray:
@@ -69,3 +80,45 @@ def epsilon_greedy_action(q: np.ndarray, epsilon: float, rng: np.random.Generato
 def policy_actions(pi: np.ndarray) -> np.ndarray:
     """The action of each state of a deterministic policy (argmax of each row)."""
     return np.argmax(np.asarray(pi), axis=1)
+
+
+# ---------------------------------------------------------------------------- schedules
+Schedule = Callable[[int], float]
+
+
+def as_schedule(value: float | Schedule) -> Schedule:
+    """A constant becomes a schedule that always returns it; a callable is returned unchanged."""
+    if callable(value):
+        return value
+    constant = float(value)
+    return lambda t: constant
+
+
+def linear_schedule(start: float, end: float, duration: float) -> Schedule:
+    """Anneal linearly from ``start`` to ``end`` over ``duration`` steps (or episodes), then stay at ``end``.
+
+    The seed notebook's tabular epsilon: ``linear_schedule(1.0, 0.0, episodes / eps_mult)``.
+
+    Example:
+        >>> eps = linear_schedule(1.0, 0.1, 10)
+        >>> eps(0), eps(5), eps(100)
+        (1.0, 0.55, 0.1)
+    """
+    if duration <= 0:
+        raise ValueError(f"duration must be > 0, got {duration}")
+    return lambda t: end if t >= duration else start + (end - start) * t / duration
+
+
+def exponential_schedule(start: float, end: float, decay: float) -> Schedule:
+    """Multiply by ``decay`` every step, never below ``end``: ``max(end, start * decay**t)``.
+
+    The seed notebook's DQN epsilon: ``exponential_schedule(1.0, 0.01, 0.999)``.
+
+    Example:
+        >>> eps = exponential_schedule(1.0, 0.01, 0.5)
+        >>> eps(0), eps(1), eps(100)
+        (1.0, 0.5, 0.01)
+    """
+    if not 0 < decay <= 1:
+        raise ValueError(f"decay must be in (0, 1], got {decay}")
+    return lambda t: max(end, start * decay**t)
