@@ -11,7 +11,10 @@ import numpy as np
 
 from sutton.mdp import TabularMDP
 
-__all__ = ["frozen_lake", "taxi", "cliff_walking", "gridworld", "gamblers_problem", "random_mdp"]
+__all__ = ["frozen_lake", "taxi", "cliff_walking", "gridworld", "gamblers_problem", "random_mdp",
+           "short_corridor", "short_corridor_value", "SHORT_CORRIDOR_OPTIMUM",
+           "blackjack", "blackjack_state", "blackjack_grid", "blackjack_hit", "blackjack_dealer_outcomes",
+           "BLACKJACK_ACTIONS", "BLACKJACK_CARDS", "BLACKJACK_TERMINAL"]
 
 #: Action names of the book's grid worlds and of gymnasium's FrozenLake/CliffWalking.
 FROZEN_LAKE_ACTIONS = ("left", "down", "right", "up")
@@ -184,3 +187,306 @@ def random_mdp(
         transitions.append(actions)
     kind = "episodic" if episodic else "continuing"
     return TabularMDP(transitions, initial=np.full(n_states, 1.0 / n_states), name=f"random {kind} MDP")
+
+
+#: Action names of the short corridor (Example 13.1).
+SHORT_CORRIDOR_ACTIONS = ("left", "right")
+
+
+def short_corridor() -> TabularMDP:
+    """The short corridor with switched actions of Example 13.1 (§13.1).
+
+    Four cells in a row: the start ``0``, the "switched" cell ``1``, cell ``2`` and the goal
+    ``3`` (terminal). Actions are ``left`` (0) and ``right`` (1). In cells 0 and 2 they move
+    as named (``left`` in cell 0 bumps into the wall and stays); in cell 1 they are
+    *switched*: ``right`` moves left, to cell 0, and ``left`` moves right, to cell 2. Every
+    step earns -1, the step into the goal included; episodes start in cell 0 (undiscounted:
+    use ``gamma=1``).
+
+    The point of the example: with the book's features (one per action, the same in every
+    cell) the agent cannot tell the cells apart, so the best it can do is a *stochastic*
+    policy, "right with probability p" everywhere; its value is
+    :func:`short_corridor_value` ``(p)``, largest at ``p = 2 - sqrt(2)``.
+
+    Example:
+        >>> mdp = short_corridor()
+        >>> mdp.n_states, mdp.n_actions, [int(s) for s in mdp.next_states[1, :, 0]]
+        (4, 2, [2, 0])
+    """
+    left, right = 0, 1
+    step = -1.0
+    # moves[s][a]: the cell that action a leads to from cell s (3 is the goal).
+    moves = {0: {left: 0, right: 1}, 1: {left: 2, right: 0}, 2: {left: 1, right: 3}}
+    transitions = []
+    for s in range(3):
+        transitions.append([[(1.0, moves[s][a], step, moves[s][a] == 3)] for a in (left, right)])
+    transitions.append([[(1.0, 3, 0.0, True)], [(1.0, 3, 0.0, True)]])  # the goal: absorbing, value 0
+    return TabularMDP(
+        transitions,
+        initial=np.array([1.0, 0.0, 0.0, 0.0]),
+        labels=["start", "switched", "third", "goal"],
+        name="Short corridor (Example 13.1)",
+    )
+
+
+def short_corridor_value(p: float | np.ndarray) -> float | np.ndarray:
+    """The exact value of the start cell of :func:`short_corridor` when every cell goes right with probability ``p``.
+
+    Solving the three Bellman equations (gamma = 1, reward -1 per step) of the policy
+    "right with probability p, left with probability 1 - p" gives
+
+        J(p) = v(start) = (2p - 4) / (p (1 - p)),
+
+    which is ``-inf`` at ``p = 0`` and ``p = 1`` (the episode never ends) and largest at
+    ``p = 2 - sqrt(2) ≈ 0.5858``, where ``J = -(6 + 4 sqrt(2)) ≈ -11.657``
+    (:data:`SHORT_CORRIDOR_OPTIMUM`). The book's epsilon-greedy policies with epsilon = 0.1 are
+    ``p = 0.05`` (greedy left, J ≈ -82.1) and ``p = 0.95`` (greedy right, J ≈ -44.2).
+
+    Args:
+        p: the probability of ``right``, a number or an array, in ``[0, 1]``.
+
+    Raises:
+        ValueError: a ``p`` outside ``[0, 1]`` or NaN.
+
+    Example:
+        >>> round(float(short_corridor_value(2 - np.sqrt(2))), 3), float(short_corridor_value(0.5))
+        (-11.657, -12.0)
+    """
+    p_array = np.asarray(p, dtype=float)
+    if np.any(~(p_array >= 0.0) | ~(p_array <= 1.0)):
+        raise ValueError(f"p is a probability of 'right' and must be in [0, 1], got {p}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        J = np.where((p_array > 0) & (p_array < 1), (2 * p_array - 4) / (p_array * (1 - p_array)), -np.inf)
+    return float(J) if J.ndim == 0 else J
+
+
+#: ``(p*, J(p*))``: the best probability of ``right`` in the short corridor and its value.
+SHORT_CORRIDOR_OPTIMUM = (2.0 - 2.0**0.5, -(6.0 + 4.0 * 2.0**0.5))
+
+
+# ---------------------------------------------------------------------------- Blackjack (Example 5.1)
+#: Blackjack's actions, numbered as gymnasium's ``Blackjack-v1`` numbers them.
+BLACKJACK_ACTIONS = ("stick", "hit")
+#: Card values of an infinite deck: ace (1) to 9 have probability 1/13 each, a ten-card 4/13.
+BLACKJACK_CARDS = {**{card: 1.0 / 13.0 for card in range(1, 10)}, 10: 4.0 / 13.0}
+#: Index of the absorbing state every finished game moves to.
+BLACKJACK_TERMINAL = 210
+_BLACKJACK_BOOK_STATES = 200  # 10 player sums x 10 dealer cards x usable ace or not
+
+
+def blackjack_state(player_sum: int, dealer_card: int, usable_ace: bool | int, natural: bool = False) -> int:
+    """The state index in :func:`blackjack` of a gymnasium observation (and whether it is a natural).
+
+    The layout: ``100 * usable_ace + 10 * (player_sum - 12) + (dealer_card - 1)`` for the book's
+    200 states, so ``V[:200].reshape(2, 10, 10)`` is indexed ``[usable_ace, player_sum - 12,
+    dealer_card - 1]``; then ``200 + dealer_card - 1`` for a dealt natural (player sum 21 with a
+    usable ace, from an ace and a ten-card as dealt), and ``210`` for the terminal state.
+
+    Raises:
+        ValueError: a player sum outside 12..21, a dealer card outside 1..10, or a natural that
+            is not (21, usable ace).
+
+    Example:
+        >>> blackjack_state(12, 1, False), blackjack_state(21, 10, True), blackjack_state(21, 10, True, natural=True)
+        (0, 199, 209)
+    """
+    if not 12 <= player_sum <= 21:
+        raise ValueError(
+            f"player_sum must be in 12..21 (the book's states; below 12 the player always hits), got {player_sum}"
+        )
+    if not 1 <= dealer_card <= 10:
+        raise ValueError(f"dealer_card must be in 1..10 (1 is an ace), got {dealer_card}")
+    if natural:
+        if player_sum != 21 or not usable_ace:
+            raise ValueError(f"a natural is (21, usable ace), got ({player_sum}, usable_ace={bool(usable_ace)})")
+        return _BLACKJACK_BOOK_STATES + dealer_card - 1
+    return 100 * int(bool(usable_ace)) + 10 * (player_sum - 12) + dealer_card - 1
+
+
+def blackjack_grid(values: np.ndarray) -> np.ndarray:
+    """The book's 200 states of a :func:`blackjack` array as ``[usable_ace, player_sum - 12, dealer_card - 1]``.
+
+    ``values`` is a ``V`` of shape ``(211,)`` or a ``Q`` of shape ``(211, 2)``; the result has
+    shape ``(2, 10, 10)`` or ``(2, 10, 10, 2)``. The natural and terminal states are left out.
+
+    Example:
+        >>> blackjack_grid(np.arange(211.0))[1, 9, 9]  # (21, dealer 10, usable ace)
+        np.float64(199.0)
+    """
+    values = np.asarray(values)
+    if values.shape[0] != BLACKJACK_TERMINAL + 1:
+        raise ValueError(f"expected an array over the 211 Blackjack states, got shape {values.shape}")
+    return values[:_BLACKJACK_BOOK_STATES].reshape(2, 10, 10, *values.shape[1:])
+
+
+def blackjack_hit(player_sum: int, usable_ace: bool, card: int) -> tuple[int, bool]:
+    """Add one card to a hand: ``(player_sum, usable_ace)`` -> the new ``(sum, usable_ace)``.
+
+    A hand's sum counts one ace as 11 when that does not exceed 21 (the ace is then *usable*),
+    every other card at its value (ace 1, face cards 10). With a usable ace the new card is
+    added with the ace still at 11 if the total stays at most 21, and otherwise the ace falls
+    back to 1 (sum - 10): a hand with a usable ace never busts on one card. A new ace in a hard
+    hand counts 11 only when the total allows (hard sums of 10 or less). A sum above 21 is a
+    bust. Hard hands below 12 hold no ace (it would count 11), so ``(sum, usable)`` is all the
+    arithmetic needs.
+
+    Example:
+        >>> blackjack_hit(12, True, 10), blackjack_hit(20, True, 1), blackjack_hit(10, False, 1)
+        ((12, False), (21, True), (21, True))
+    """
+    if usable_ace:
+        raw = player_sum - 10 + card  # the ace counted as 1
+        return (raw + 10, True) if raw + 10 <= 21 else (raw, False)
+    if card == 1 and player_sum + 11 <= 21:
+        return player_sum + 11, True
+    return player_sum + card, False
+
+
+def blackjack_dealer_outcomes(dealer_card: int) -> dict:
+    """The distribution of how the dealer's hand ends, given the card it shows.
+
+    The dealer's hidden card is drawn, then the dealer hits until the sum is 17 or more,
+    counting a usable ace as 11 (so it sticks on a soft 17, as gymnasium's ``Blackjack-v1``
+    does). Returns ``{"natural": p, 17: p, 18: p, 19: p, 20: p, 21: p, "bust": p}``, where
+    ``"natural"`` is a dealt ace and ten-card (a sum of 21 in two cards) and ``21`` a sum of
+    21 in more cards.
+
+    Example:
+        >>> outcomes = blackjack_dealer_outcomes(1)
+        >>> round(outcomes["natural"], 4), round(sum(outcomes.values()), 12)
+        (0.3077, 1.0)
+    """
+    if not 1 <= dealer_card <= 10:
+        raise ValueError(f"dealer_card must be in 1..10 (1 is an ace), got {dealer_card}")
+    outcomes: dict = {"natural": 0.0, **{total: 0.0 for total in range(17, 22)}, "bust": 0.0}
+    for hidden, p in BLACKJACK_CARDS.items():
+        if sorted((dealer_card, hidden)) == [1, 10]:
+            outcomes["natural"] += p
+            continue
+        total, usable = blackjack_hit(*blackjack_hit(0, False, dealer_card), hidden)
+        for end, q in _dealer_finishes(total, usable, {}).items():
+            outcomes[end] += p * q
+    return outcomes
+
+
+def _dealer_finishes(total: int, usable: bool, memo: dict) -> dict:
+    """Final-sum distribution of a dealer holding ``(total, usable)`` who hits below 17."""
+    if total > 21:
+        return {"bust": 1.0}
+    if total >= 17:
+        return {total: 1.0}
+    if (total, usable) not in memo:
+        result: dict = {}
+        for card, p in BLACKJACK_CARDS.items():
+            for end, q in _dealer_finishes(*blackjack_hit(total, usable, card), memo).items():
+                result[end] = result.get(end, 0.0) + p * q
+        memo[total, usable] = result
+    return memo[total, usable]
+
+
+def _player_start() -> dict:
+    """Distribution of the player's first state with a sum of 12 or more, and of a dealt natural.
+
+    Two cards are dealt; a hard sum below 12 is hit automatically (it can never bust, and the
+    book's player always hits there) until the sum reaches 12 or more.
+    Keys are ``(player_sum, usable_ace, natural)``.
+    """
+    start: dict = {}
+
+    def hit_below_12(total: int, usable: bool, p: float, natural: bool) -> None:
+        if total >= 12:
+            key = (total, usable, natural)
+            start[key] = start.get(key, 0.0) + p
+            return
+        for card, q in BLACKJACK_CARDS.items():
+            hit_below_12(*blackjack_hit(total, usable, card), p * q, False)
+
+    for first, p in BLACKJACK_CARDS.items():
+        for second, q in BLACKJACK_CARDS.items():
+            total, usable = blackjack_hit(*blackjack_hit(0, False, first), second)
+            hit_below_12(total, usable, p * q, sorted((first, second)) == [1, 10])
+    return start
+
+
+def blackjack() -> TabularMDP:
+    """The book's Blackjack (Example 5.1) as an exact model, with gymnasium's ``Blackjack-v1(sab=True)`` rules.
+
+    An infinite deck (ace to nine 1/13 each, ten-cards 4/13); the player sees their sum, the
+    dealer's showing card (1 = ace .. 10) and whether they hold a usable ace. Actions: 0 =
+    stick, 1 = hit (:data:`BLACKJACK_ACTIONS`). Hitting past 21 loses (-1); on sticking the
+    dealer draws until 17 or more (sticking on a soft 17), and the nearer sum to 21 wins (+1),
+    loses (-1) or draws (0); a dealer bust is a win. Undiscounted: use ``gamma=1``.
+
+    States (211). The book's 200: player sum 12..21 x dealer card 1..10 x usable ace, labelled
+    with gymnasium's observation tuple ``(player_sum, dealer_card, usable_ace)``; then 10
+    *natural* states labelled ``(21, dealer_card, 1, "natural")``; then the absorbing terminal
+    state 210, labelled ``"terminal"``. :func:`blackjack_state` gives the index of a label.
+
+    Naturals. A dealt ace and ten-card shows (21, usable ace) like a drawn 21, but sticking on
+    it wins unless the dealer also has a natural (a draw), while a drawn 21 only draws against
+    any dealer 21. The two have different values, so the model keeps them apart; hitting from
+    a natural is the same as hitting from a drawn soft 21.
+
+    Sums below 12. The book's player always hits there (a card cannot bust such a hand and
+    only raises the sum), so the start distribution ``initial`` is that of the first state
+    reached after dealing two cards and hitting while the sum is below 12. This is how
+    :class:`sutton.wrappers.BlackjackObservation` plays gymnasium's env too.
+
+    Example:
+        >>> mdp = blackjack()
+        >>> mdp.n_states, mdp.n_actions, mdp.labels[blackjack_state(13, 2, True)]
+        (211, 2, (13, 2, 1))
+        >>> round(float(mdp.initial[200:].sum()), 4)  # probability of a dealt natural, 2 * 4/169
+        0.0473
+    """
+    STICK, HIT = 0, 1
+    labels: list = [None] * (BLACKJACK_TERMINAL + 1)
+    transitions: list = [None] * (BLACKJACK_TERMINAL + 1)
+    for dealer_card in range(1, 11):
+        dealer = blackjack_dealer_outcomes(dealer_card)
+        for usable in (0, 1):
+            for player_sum in range(12, 22):
+                s = blackjack_state(player_sum, dealer_card, usable)
+                labels[s] = (player_sum, dealer_card, usable)
+                transitions[s] = [None, None]
+                transitions[s][STICK] = _stick_outcomes(player_sum, dealer)
+                transitions[s][HIT] = _hit_outcomes(player_sum, bool(usable), dealer_card)
+        s = blackjack_state(21, dealer_card, True, natural=True)
+        labels[s] = (21, dealer_card, 1, "natural")
+        # A natural wins when the player sticks, unless the dealer has one too (a draw).
+        p_both = dealer["natural"]
+        transitions[s] = [
+            [(1.0 - p_both, BLACKJACK_TERMINAL, 1.0, True), (p_both, BLACKJACK_TERMINAL, 0.0, True)],
+            _hit_outcomes(21, True, dealer_card),
+        ]
+    labels[BLACKJACK_TERMINAL] = "terminal"
+    transitions[BLACKJACK_TERMINAL] = [[(1.0, BLACKJACK_TERMINAL, 0.0, True)]] * 2
+    initial = np.zeros(BLACKJACK_TERMINAL + 1)
+    for (player_sum, usable, natural), p in _player_start().items():
+        for dealer_card, q in BLACKJACK_CARDS.items():
+            initial[blackjack_state(player_sum, dealer_card, usable, natural)] += p * q
+    initial /= initial.sum()  # exact up to rounding
+    return TabularMDP(transitions, initial=initial, labels=labels, name="Blackjack (Example 5.1)")
+
+
+def _stick_outcomes(player_sum: int, dealer: dict) -> list:
+    """Rewards of sticking on a (non-natural) ``player_sum`` against the dealer's final-sum distribution."""
+    reward = {+1.0: dealer["bust"], 0.0: 0.0, -1.0: 0.0}
+    for end, p in dealer.items():
+        if end == "bust":
+            continue
+        dealer_sum = 21 if end == "natural" else end  # a dealer natural beats anything but 21
+        reward[float(np.sign(player_sum - dealer_sum))] += p
+    return [(p, BLACKJACK_TERMINAL, r, True) for r, p in reward.items() if p > 0]
+
+
+def _hit_outcomes(player_sum: int, usable: bool, dealer_card: int) -> list:
+    """Next states of hitting: a card for each value, busting (-1) past 21."""
+    outcomes = []
+    for card, p in BLACKJACK_CARDS.items():
+        total, now_usable = blackjack_hit(player_sum, usable, card)
+        if total > 21:
+            outcomes.append((p, BLACKJACK_TERMINAL, -1.0, True))
+        else:
+            outcomes.append((p, blackjack_state(total, dealer_card, now_usable), 0.0, False))
+    return outcomes

@@ -14,6 +14,7 @@ __all__ = [
     "greedy_policy",
     "epsilon_greedy_policy",
     "epsilon_greedy_action",
+    "EpsilonGreedy",
     "policy_actions",
     "Schedule",
     "as_schedule",
@@ -75,6 +76,61 @@ def epsilon_greedy_action(q: np.ndarray, epsilon: float, rng: np.random.Generato
     if rng.random() < epsilon:
         return int(rng.integers(len(q)))
     return int(np.argmax(q))
+
+
+class EpsilonGreedy:
+    """Epsilon-greedy action choice for the inner loop of tabular control (§5.4, §6.4-6.6).
+
+    ``choose(q, epsilon)`` returns, with probability ``epsilon``, an action drawn uniformly
+    from ``0 .. n_actions - 1``, and otherwise a greedy action of ``q`` (one row of Q); ties
+    between greedy actions are broken uniformly at random (the book's "ties broken
+    arbitrarily"). It does what :func:`epsilon_greedy_action` does, about ten times faster:
+    the random numbers are drawn from ``rng`` in blocks and used as Python floats, and the
+    greedy action is found with ``max`` and ``list.index`` on a Python list, so a step of an
+    episode calls no numpy function. The choices are a pure function of ``rng``'s stream.
+
+    Args:
+        n_actions: the number of actions (the length of every ``q``).
+        rng: the generator of the calling function (one ``default_rng(seed)`` per function).
+        block: how many random numbers to draw at a time.
+
+    Example:
+        >>> choose = EpsilonGreedy(2, np.random.default_rng(0)).choose
+        >>> choose([0.0, 1.0], 0.0), choose([5.0, 1.0], 0.0)
+        (1, 0)
+        >>> sorted({choose([0.0, 0.0], 0.0) for _ in range(100)})  # a tie: both actions occur
+        [0, 1]
+    """
+
+    def __init__(self, n_actions: int, rng: np.random.Generator, block: int = 4096) -> None:
+        if n_actions < 1:
+            raise ValueError(f"n_actions must be at least 1, got {n_actions}")
+        self.n_actions = int(n_actions)
+        self.rng = rng
+        self.block = int(block)
+        self._uniforms: list[float] = []
+        self._actions: list[int] = []
+        self._ties: list[float] = []
+
+    def choose(self, q: list[float], epsilon: float) -> int:
+        """An epsilon-greedy action for the action values ``q`` (a list; other sequences are converted)."""
+        if not self._uniforms:
+            self._uniforms = self.rng.random(self.block).tolist()
+        # With probability epsilon: explore, an action uniformly at random
+        if self._uniforms.pop() < epsilon:
+            if not self._actions:
+                self._actions = self.rng.integers(self.n_actions, size=self.block).tolist()
+            return self._actions.pop()
+        # Otherwise exploit: a greedy action, ties broken uniformly at random
+        if type(q) is not list:
+            q = list(q)
+        best = max(q)
+        if q.count(best) == 1:
+            return q.index(best)
+        ties = [a for a, value in enumerate(q) if value == best]
+        if not self._ties:
+            self._ties = self.rng.random(self.block).tolist()
+        return ties[int(self._ties.pop() * len(ties))]
 
 
 def policy_actions(pi: np.ndarray) -> np.ndarray:

@@ -1,0 +1,184 @@
+"""Value iteration on gymnasium's FrozenLake (4x4, 8x8) and Taxi, checked by simulation.
+
+The model is read from the env itself (:meth:`TabularMDP.from_gymnasium`), solved exactly,
+and the optimal policy is then run in the *real* gymnasium env. The mean return of those
+episodes must agree with what the model predicts, within a 99% confidence interval
+(mean +- 2.576 standard errors).
+
+One subtlety the check brings out: gymnasium stops FrozenLake episodes after 100 (4x4) or 200
+(8x8) steps. v* is the value without that limit; the value *with* the limit is the T-step
+value of the same policy, which T two-array evaluation sweeps from V = 0 compute exactly. We
+simulate both ways: with gymnasium's limit, and with the limit lifted.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import matplotlib.pyplot as plt
+import numpy as np
+
+from sutton.dp import q_from_v, value_iteration
+from sutton.experiments import Experiment, progress, register
+from sutton.experiments._plotting import draw_arrow, save, value_grid
+from sutton.models import FROZEN_LAKE_ACTIONS, frozen_lake, taxi
+from sutton.policies import policy_actions
+
+GAMMA = 1.0  # undiscounted: FrozenLake's value is then the probability of reaching the goal
+THETA = 1e-10
+Z_99 = 2.576  # two-sided 99% normal quantile
+NO_LIMIT = 100_000  # "lifted" time limit: far beyond any episode of the optimal policies
+
+
+def simulate(env: gym.Env, actions: np.ndarray, n_episodes: int, seed: int, desc: str) -> np.ndarray:
+    """Returns of ``n_episodes`` episodes of the deterministic policy ``actions`` in ``env``."""
+    returns = np.empty(n_episodes)
+    env.reset(seed=seed)
+    for i in progress(range(n_episodes), desc=desc):
+        state, _ = env.reset()
+        G, done = 0.0, False
+        while not done:
+            state, reward, terminated, truncated, _ = env.step(int(actions[state]))
+            G += reward  # GAMMA = 1
+            done = terminated or truncated
+        returns[i] = G
+    return returns
+
+
+def confidence_check(returns: np.ndarray, predicted: float, binary: bool = False) -> dict:
+    """Does ``predicted`` lie in the 99% confidence interval of the mean of ``returns``?
+
+    Returns of 0 or 1 (FrozenLake) use the Wilson score interval, which stays valid when
+    every episode succeeds; other returns the normal interval mean +- 2.576 standard errors.
+    """
+    n, mean = len(returns), float(returns.mean())
+    if binary:
+        centre = (mean + Z_99**2 / (2 * n)) / (1 + Z_99**2 / n)
+        half_width = Z_99 / (1 + Z_99**2 / n) * np.sqrt(mean * (1 - mean) / n + Z_99**2 / (4 * n**2))
+    else:
+        centre, half_width = mean, Z_99 * float(returns.std(ddof=1)) / np.sqrt(n)
+    return {"predicted": predicted, "simulated": mean, "ci99": [centre - half_width, centre + half_width],
+            "agree": bool(abs(predicted - centre) <= half_width)}
+
+
+def value_within(mdp, pi: np.ndarray, steps: int) -> np.ndarray:
+    """The exact value of pi when the episode is cut after ``steps`` steps: T two-array sweeps from V = 0."""
+    V = np.zeros(mdp.n_states)
+    for _ in range(steps):
+        V = np.sum(pi * q_from_v(mdp, V, GAMMA), axis=1)  # v_{k+1}(s) = sum_a pi(a|s) q_k(s, a)
+    return V
+
+
+def run_frozen_lake(seed: int, quick: bool) -> dict:
+    n_episodes = 300 if quick else 5_000
+    maps = {}
+    for map_name in ("4x4", "8x8"):
+        mdp = frozen_lake(map_name)
+        solution = value_iteration(mdp, GAMMA, theta=THETA)
+        actions = policy_actions(solution.policy)
+        env_id_limit = gym.make("FrozenLake-v1", map_name=map_name).spec.max_episode_steps
+        start = int(np.argmax(mdp.initial))
+        with_limit = simulate(gym.make("FrozenLake-v1", map_name=map_name), actions, n_episodes, seed,
+                              f"FrozenLake {map_name}, gymnasium limit")
+        lifted = simulate(gym.make("FrozenLake-v1", map_name=map_name, max_episode_steps=NO_LIMIT), actions,
+                          n_episodes, seed + 1, f"FrozenLake {map_name}, no limit")
+        maps[map_name] = {
+            "V": solution.V, "actions": actions, "desc": mdp.desc.tolist(), "sweeps": solution.sweeps,
+            "time_limit": env_id_limit,
+            "with_limit": confidence_check(with_limit, float(value_within(mdp, solution.policy, env_id_limit)[start]),
+                                           binary=True),
+            "no_limit": confidence_check(lifted, float(solution.V[start]), binary=True),
+        }
+    return maps
+
+
+def _agreement(check: dict) -> str:
+    low, high = check["ci99"]
+    return (f"predicted {check['predicted']:.4f}; simulated {check['simulated']:.4f}, "
+            f"99% CI [{low:.4f}, {high:.4f}]; agree: {check['agree']}")
+
+
+def summarize_frozen_lake(runs: list[dict], quick: bool) -> dict:
+    summary = {}
+    for map_name, data in runs[0].items():
+        a, b = data["no_limit"], data["with_limit"]
+        summary[f"{map_name} v*(start), no time limit"] = _agreement(a)
+        summary[f"{map_name} value within gymnasium's {data['time_limit']} steps"] = _agreement(b)
+    return summary
+
+
+def plot_frozen_lake(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.5), gridspec_kw={"width_ratios": [1, 1.6]})
+    for ax, (map_name, data) in zip(axes, runs[0].items()):
+        desc = np.array(data["desc"])
+        n_cols = desc.shape[1]
+        V = np.asarray(data["V"]).reshape(desc.shape)
+        special = np.isin(desc, ["H", "G"])
+        value_grid(ax, V, fmt="{:.2f}", cmap="Blues", text_size=8 if n_cols <= 4 else 6, blank=special,
+                   text_offset=-0.28)
+        for s, a in enumerate(data["actions"]):
+            row, col = divmod(s, n_cols)
+            if desc.flat[s] in "HG":
+                ax.text(col, row, desc.flat[s], ha="center", va="center", fontweight="bold",
+                        color="darkred" if desc.flat[s] == "H" else "darkgreen")
+            else:
+                draw_arrow(ax, row, col, FROZEN_LAKE_ACTIONS[a], length=0.3, y_offset=0.15, lw=1)
+        ax.set_title(f"FrozenLake {map_name}: $v_*$ (probability of reaching G) and $\\pi_*$", fontsize=10)
+    fig.tight_layout()
+    return [save(fig, out_dir / "frozen_lake_v_star.png")]
+
+
+TAXI_ARROWS = ("down", "up", "right", "left")  # Taxi actions 0..3: south, north, east, west
+
+
+def run_taxi(seed: int, quick: bool) -> dict:
+    mdp = taxi()
+    solution = value_iteration(mdp, GAMMA, theta=THETA)
+    actions = policy_actions(solution.policy)
+    returns = simulate(gym.make("Taxi-v4"), actions, 300 if quick else 5_000, seed, "Taxi-v4")
+    return {"V": solution.V, "actions": actions, "labels": mdp.labels, "sweeps": solution.sweeps,
+            "check": confidence_check(returns, float(mdp.initial @ solution.V))}
+
+
+def summarize_taxi(runs: list[dict], quick: bool) -> dict:
+    check = runs[0]["check"]
+    return {
+        "v* averaged over the start distribution vs simulated Taxi-v4": _agreement(check),
+        "value-iteration sweeps": runs[0]["sweeps"],
+    }
+
+
+def plot_taxi(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
+    data = runs[0]
+    index = {tuple(label): s for s, label in enumerate(data["labels"])}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 5))
+    for ax, passenger, title in ((axes[0], 0, "passenger waiting at R"), (axes[1], 4, "passenger in the taxi")):
+        states = [index[(row, col, passenger, 1)] for row in range(5) for col in range(5)]
+        V = np.asarray(data["V"])[states].reshape(5, 5)
+        value_grid(ax, V, fmt="{:.0f}", cmap="Greens", text_size=8, text_offset=-0.28)
+        for cell, s in enumerate(states):
+            row, col = divmod(cell, 5)
+            a = int(data["actions"][s])
+            if a < 4:
+                draw_arrow(ax, row, col, TAXI_ARROWS[a], length=0.3, y_offset=0.15, lw=1)
+            else:
+                ax.text(col, row + 0.15, "pick up" if a == 4 else "drop off", ha="center", va="center",
+                        fontsize=7, fontweight="bold")
+        ax.set_title(f"Taxi-v4, destination G, {title}: $v_*$ and $\\pi_*$", fontsize=9)
+    fig.tight_layout()
+    return [save(fig, out_dir / "taxi_v_star.png")]
+
+
+register(Experiment(
+    name="frozen-lake-dp", title="FrozenLake 4x4 and 8x8: v* and pi*, checked in the real env", chapter=4,
+    run=run_frozen_lake, summarize=summarize_frozen_lake, plot=plot_frozen_lake,
+    description="Value iteration (gamma = 1) on FrozenLake's exact model; the optimal policy's success rate "
+                "in gymnasium, with and without its time limit, against the model's prediction.",
+))
+register(Experiment(
+    name="taxi-dp", title="Taxi-v4: v* and pi*, checked in the real env", chapter=4,
+    run=run_taxi, summarize=summarize_taxi, plot=plot_taxi,
+    description="Value iteration (gamma = 1) on Taxi's exact model; the optimal policy's mean return in "
+                "gymnasium's Taxi-v4 against v* averaged over the start distribution.",
+))

@@ -1,0 +1,765 @@
+"""A small numpy-only neural network: a multilayer perceptron, its backprop, losses and optimisers.
+
+This is the function approximator of the deep RL chapters (§9.7 on artificial neural
+networks, §16.5 on DQN, Chapter 13's softmax policies). It is deliberately small and
+explicit: every layer is ``h = f(h_prev @ W + b)``, backprop is written out by hand, and
+:func:`gradient_check` compares it with central differences.
+
+* :class:`MLP` -- ``MLP(sizes, activation="relu", output=None | "softmax", seed)``: forward,
+  backward (the gradient of every parameter), parameters as a flat list of arrays (views of
+  one contiguous vector ``flat_params``), ``copy_from`` for target networks, ``save``/``load``
+  through ``.npz`` without pickle.
+* Losses, each returning ``(loss, gradient with respect to the prediction)``:
+  :func:`mse_loss`, :func:`huber_loss`, :func:`softmax_cross_entropy` (with sample weights,
+  the REINFORCE loss).
+* Optimisers :class:`SGD`, :class:`RMSprop`, :class:`Adam`, each with optional global-norm
+  gradient clipping (:func:`clip_by_global_norm`).
+* :func:`softmax`, :func:`log_softmax`: numerically stable (no overflow at logits of 1e4).
+* :func:`numerical_gradient`, :func:`gradient_check`: central differences.
+
+Conventions. Weights are stored as ``W`` of shape ``(n_in, n_out)`` so a batch ``x`` of shape
+``(batch, n_in)`` maps to ``x @ W + b``. ``params`` is ``[W0, b0, W1, b1, ...]``; every
+gradient list has the same order and shapes. Losses average over the batch (``sum_i w_i
+l_i / batch``, Keras' and PyTorch's "mean" reduction), so gradients are those of the mean.
+
+Example:
+    >>> net = MLP((2, 16, 1), activation="tanh", seed=0)
+    >>> opt = Adam(lr=0.01)
+    >>> x = np.random.default_rng(0).normal(size=(64, 2))
+    >>> y = x[:, :1] * x[:, 1:]                      # learn a product
+    >>> for _ in range(500):
+    ...     loss, dy = mse_loss(net.forward(x), y)
+    ...     _ = opt.step(net.params, net.backward(dy))
+    >>> bool(loss < 0.01)
+    True
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+__all__ = [
+    "ACTIVATIONS",
+    "MLP",
+    "softmax",
+    "log_softmax",
+    "mse_loss",
+    "huber_loss",
+    "softmax_cross_entropy",
+    "clip_by_global_norm",
+    "Optimizer",
+    "SGD",
+    "RMSprop",
+    "Adam",
+    "numerical_gradient",
+    "gradient_check",
+]
+
+#: The functions a student writes in ``python -m sutton exercise nn``.
+EXERCISES = (
+    "softmax",
+    "log_softmax",
+    "mse_loss",
+    "huber_loss",
+    "softmax_cross_entropy",
+    "clip_by_global_norm",
+    "numerical_gradient",
+)
+
+#: Hidden-layer activations an :class:`MLP` accepts.
+ACTIVATIONS = ("relu", "tanh", "sigmoid", "identity")
+_INITS = ("he_uniform", "he_normal", "glorot_uniform", "glorot_normal")
+
+
+# ---------------------------------------------------------------------------- softmax
+def softmax(z: np.ndarray, axis: int = -1) -> np.ndarray:
+    """The softmax ``exp(z_i) / sum_j exp(z_j)`` along ``axis``, stable for any finite logits.
+
+    Subtracting the largest logit first changes nothing mathematically (numerator and
+    denominator gain the same factor) but keeps every ``exp`` in (0, 1], so logits of 1e4 do
+    not overflow.
+
+    Example:
+        >>> softmax(np.array([1e4, 1e4 - np.log(3.0)])).round(6)
+        array([0.75, 0.25])
+    """
+    z = np.asarray(z, dtype=float)
+    e = np.exp(z - z.max(axis=axis, keepdims=True))
+    return e / e.sum(axis=axis, keepdims=True)
+
+
+def log_softmax(z: np.ndarray, axis: int = -1) -> np.ndarray:
+    """``log softmax(z)`` computed as ``z - max(z) - log(sum(exp(z - max(z))))``, stable and exact.
+
+    Taking the log of :func:`softmax` would give ``-inf`` for an action whose probability
+    underflows; this form stays finite.
+
+    Example:
+        >>> log_softmax(np.array([0.0, 1e4]))
+        array([-10000.,      0.])
+    """
+    z = np.asarray(z, dtype=float)
+    shifted = z - z.max(axis=axis, keepdims=True)
+    return shifted - np.log(np.exp(shifted).sum(axis=axis, keepdims=True))
+
+
+# ---------------------------------------------------------------------------- losses
+def _weights(weights: np.ndarray | None, n: int, ndim: int) -> np.ndarray | float:
+    """Sample weights of shape (batch,) broadcast against a prediction with ``ndim`` axes."""
+    if weights is None:
+        return 1.0
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (n,):
+        raise ValueError(f"weights must have shape ({n},) (one per sample), got {w.shape}")
+    return w.reshape((n,) + (1,) * (ndim - 1))
+
+
+def _check_pair(pred: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    pred = np.asarray(pred, dtype=float)
+    target = np.asarray(target, dtype=float)
+    if pred.shape != target.shape:
+        raise ValueError(f"prediction and target shapes differ: {pred.shape} vs {target.shape}")
+    if pred.ndim == 0:
+        raise ValueError("losses need a batch axis: pass arrays of shape (batch,) or (batch, k)")
+    return pred, target
+
+
+def mse_loss(pred: np.ndarray, target: np.ndarray, weights: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+    """Mean squared error ``mean(w * (pred - target)**2)`` and its gradient with respect to ``pred``.
+
+    The mean runs over every element (batch and output axes); ``weights`` (shape
+    ``(batch,)``) scale each sample's terms.
+
+    Args:
+        pred: predictions, shape ``(batch,)`` or ``(batch, k)``.
+        target: targets of the same shape (treated as constants).
+        weights: optional sample weights, shape ``(batch,)``.
+
+    Returns:
+        ``(loss, dloss/dpred)``, the gradient having ``pred``'s shape.
+
+    Example:
+        >>> mse_loss(np.array([1.0, 3.0]), np.array([0.0, 0.0]))
+        (5.0, array([1., 3.]))
+    """
+    pred, target = _check_pair(pred, target)
+    w = _weights(weights, pred.shape[0], pred.ndim)
+    diff = pred - target
+    return float(np.mean(w * diff * diff)), (2.0 / diff.size) * w * diff
+
+
+def huber_loss(
+    pred: np.ndarray, target: np.ndarray, delta: float = 1.0, weights: np.ndarray | None = None
+) -> tuple[float, np.ndarray]:
+    """Huber loss (quadratic within ``delta``, linear outside) and its gradient with respect to ``pred``.
+
+    Per element, with ``x = pred - target``: ``x**2 / 2`` when ``|x| <= delta``, else
+    ``delta * (|x| - delta / 2)``; averaged like :func:`mse_loss`. Its gradient is the error
+    clipped to ``[-delta, delta]``: the "error clipping" of Mnih et al. (2015). With
+    ``delta = 1`` it equals PyTorch's ``smooth_l1_loss`` (what Stable-Baselines3's DQN uses).
+
+    Example:
+        >>> huber_loss(np.array([0.5, 3.0]), np.array([0.0, 0.0]))
+        (1.3125, array([0.25, 0.5 ]))
+    """
+    if not delta > 0:
+        raise ValueError(f"delta must be > 0, got {delta}")
+    pred, target = _check_pair(pred, target)
+    w = _weights(weights, pred.shape[0], pred.ndim)
+    diff = pred - target
+    abs_diff = np.abs(diff)
+    quadratic = abs_diff <= delta
+    per_element = np.where(quadratic, 0.5 * diff * diff, delta * (abs_diff - 0.5 * delta))
+    grad = np.clip(diff, -delta, delta)
+    return float(np.mean(w * per_element)), (w / diff.size) * grad
+
+
+def softmax_cross_entropy(
+    logits: np.ndarray, labels: np.ndarray, weights: np.ndarray | None = None
+) -> tuple[float, np.ndarray]:
+    """Softmax cross-entropy ``mean_i w_i * (-log softmax(logits_i)[label_i])`` and its gradient in the logits.
+
+    With sample weights ``w_i = G_t`` (the return) this is the REINFORCE loss of §13.3: its
+    gradient is ``-G_t * grad log pi(A_t | S_t)`` averaged over the batch, so a descent step
+    on it is the book's ascent step (eq. 13.8). The gradient with respect to the logits is
+    ``w_i * (softmax(logits_i) - onehot(label_i)) / batch``: pass it to
+    ``MLP.backward(grad, wrt="logits")``.
+
+    Args:
+        logits: unnormalised log-probabilities, shape ``(batch, k)``.
+        labels: class indices, shape ``(batch,)`` (ints), or target distributions of shape
+            ``(batch, k)`` (Keras' ``categorical_crossentropy`` with one-hot rows).
+        weights: optional sample weights, shape ``(batch,)`` (may be negative).
+
+    Returns:
+        ``(loss, dloss/dlogits)``.
+
+    Example:
+        >>> loss, grad = softmax_cross_entropy(np.array([[0.0, 0.0]]), np.array([1]), weights=np.array([2.0]))
+        >>> round(loss, 6), grad
+        (1.386294, array([[ 1., -1.]]))
+    """
+    logits = np.asarray(logits, dtype=float)
+    if logits.ndim != 2:
+        raise ValueError(f"logits must have shape (batch, k), got {logits.shape}")
+    n, k = logits.shape
+    labels = np.asarray(labels)
+    if labels.shape == (n,) and np.issubdtype(labels.dtype, np.integer):
+        if n and (labels.min() < 0 or labels.max() >= k):
+            raise ValueError(f"labels must be class indices in [0, {k}), got values in [{labels.min()}, {labels.max()}]")
+        target = np.zeros((n, k))
+        target[np.arange(n), labels] = 1.0
+    elif labels.shape == (n, k):
+        target = labels.astype(float)
+    else:
+        raise ValueError(f"labels must be ints of shape ({n},) or distributions of shape ({n}, {k}), got {labels.shape}")
+    w = _weights(weights, n, 2)  # shape (batch, 1), or the scalar 1
+    per_sample = -(target * log_softmax(logits)).sum(axis=1, keepdims=True)
+    return float(np.mean(w * per_sample)), (w / n) * (softmax(logits) - target)
+
+
+# ---------------------------------------------------------------------------- the network
+def _init_weights(init: str, n_in: int, n_out: int, rng: np.random.Generator) -> np.ndarray:
+    """He (fan-in, for ReLU) or Glorot (fan-in + fan-out) initialisation, uniform or normal."""
+    if init == "he_uniform":
+        limit = np.sqrt(6.0 / n_in)
+        return rng.uniform(-limit, limit, size=(n_in, n_out))
+    if init == "he_normal":
+        return rng.normal(0.0, np.sqrt(2.0 / n_in), size=(n_in, n_out))
+    if init == "glorot_uniform":
+        limit = np.sqrt(6.0 / (n_in + n_out))
+        return rng.uniform(-limit, limit, size=(n_in, n_out))
+    return rng.normal(0.0, np.sqrt(2.0 / (n_in + n_out)), size=(n_in, n_out))  # glorot_normal
+
+
+class MLP:
+    """A fully connected network ``sizes[0] -> sizes[1] -> ... -> sizes[-1]``.
+
+    Every hidden layer computes ``h = f(h_prev @ W + b)`` with the same activation ``f``; the
+    last layer is linear (``output=None``: Q-values, regression) or a softmax over the
+    outputs (``output="softmax"``: a policy ``pi(a | s)``).
+
+    Forward and backward. :meth:`forward` keeps each layer's output; :meth:`backward` takes
+    the loss's gradient with respect to the network's output and runs the chain rule back
+    through the layers (backprop): for the last layer first, ``dW = h_prev.T @ delta``,
+    ``db = sum(delta)``, then ``delta <- (delta @ W.T) * f'(h_prev)`` for the layer below.
+
+    Parameters. ``params`` is the flat list ``[W0, b0, W1, b1, ...]``; the arrays are views
+    of one contiguous vector ``flat_params``, so an optimiser may update the list or the
+    vector (``opt.step([net.flat_params], [net.backward_flat(g)])``: one numpy call per
+    update instead of one per array). Gradients from :meth:`backward` come in the same order.
+
+    Args:
+        sizes: the layer widths, input first, output last (at least two entries).
+        activation: hidden-layer activation, one of :data:`ACTIVATIONS`.
+        output: ``None`` (linear output) or ``"softmax"``.
+        seed: seeds the initial weights (biases start at 0).
+        init: ``"he_uniform"``, ``"he_normal"``, ``"glorot_uniform"`` or ``"glorot_normal"``;
+            default He uniform for ReLU (the seed notebook's Keras choice) and Glorot uniform
+            otherwise (Keras' default). Applied to every layer, the output layer included.
+        dtype: float type of the parameters (float64 by default, which the gradient check
+            needs; float32 halves memory).
+
+    Example:
+        >>> net = MLP((4, 8, 2), seed=0)
+        >>> net.forward(np.ones(4)).shape, [p.shape for p in net.params]
+        ((2,), [(4, 8), (8,), (8, 2), (2,)])
+        >>> pi = MLP((4, 8, 3), output="softmax", seed=0).forward(np.ones((5, 4)))
+        >>> bool(np.allclose(pi.sum(axis=1), 1.0))
+        True
+    """
+
+    def __init__(
+        self,
+        sizes: Sequence[int],
+        activation: str = "relu",
+        output: str | None = None,
+        seed: int | np.random.Generator | None = None,
+        init: str | None = None,
+        dtype: type | np.dtype = np.float64,
+    ) -> None:
+        sizes = tuple(int(n) for n in sizes)
+        if len(sizes) < 2 or min(sizes) < 1:
+            raise ValueError(f"sizes must list at least an input and an output width, all >= 1, got {sizes}")
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"activation must be one of {ACTIVATIONS}, got {activation!r}")
+        if output not in (None, "softmax"):
+            raise ValueError(f"output must be None (linear) or 'softmax', got {output!r}")
+        if init is None:
+            init = "he_uniform" if activation == "relu" else "glorot_uniform"
+        if init not in _INITS:
+            raise ValueError(f"init must be one of {_INITS}, got {init!r}")
+        self.sizes = sizes
+        self.activation = activation
+        self.output = output
+        self.init = init
+        self.dtype = np.dtype(dtype)
+        # One contiguous vector holds every parameter; W_i and b_i are views of it.
+        self._shapes = [shape for n_in, n_out in zip(sizes[:-1], sizes[1:]) for shape in ((n_in, n_out), (n_out,))]
+        self.flat_params = np.zeros(sum(int(np.prod(s)) for s in self._shapes), dtype=self.dtype)
+        self.params = self._views(self.flat_params)
+        rng = np.random.default_rng(seed)
+        for W, (n_in, n_out) in zip(self.params[0::2], zip(sizes[:-1], sizes[1:])):
+            W[...] = _init_weights(init, n_in, n_out, rng)
+        self._cache: list[np.ndarray] | None = None
+        self._squeeze = False
+
+    # ------------------------------------------------------------------ structure
+    def _views(self, flat: np.ndarray) -> list[np.ndarray]:
+        views, start = [], 0
+        for shape in self._shapes:
+            size = int(np.prod(shape))
+            views.append(flat[start : start + size].reshape(shape))
+            start += size
+        return views
+
+    @property
+    def weights(self) -> list[np.ndarray]:
+        """The weight matrices ``[W0, W1, ...]`` (views into ``flat_params``)."""
+        return self.params[0::2]
+
+    @property
+    def biases(self) -> list[np.ndarray]:
+        """The bias vectors ``[b0, b1, ...]`` (views into ``flat_params``)."""
+        return self.params[1::2]
+
+    @property
+    def n_params(self) -> int:
+        """The number of scalar parameters."""
+        return self.flat_params.size
+
+    def __repr__(self) -> str:
+        return f"MLP(sizes={self.sizes}, activation={self.activation!r}, output={self.output!r}, n_params={self.n_params})"
+
+    # ------------------------------------------------------------------ forward
+    def _activate(self, z: np.ndarray) -> np.ndarray:
+        if self.activation == "relu":
+            return np.maximum(z, 0.0, out=z)
+        if self.activation == "tanh":
+            return np.tanh(z, out=z)
+        if self.activation == "sigmoid":
+            return 0.5 * (1.0 + np.tanh(0.5 * z))  # = 1 / (1 + exp(-z)), without overflow
+        return z
+
+    def _as_batch(self, x: np.ndarray) -> tuple[np.ndarray, bool]:
+        x = np.asarray(x, dtype=self.dtype)
+        squeeze = x.ndim == 1
+        if squeeze:
+            x = x[None, :]
+        if x.ndim != 2 or x.shape[1] != self.sizes[0]:
+            raise ValueError(f"input must have shape ({self.sizes[0]},) or (batch, {self.sizes[0]}), got {np.shape(x)}")
+        return x, squeeze
+
+    def _layers(self, x: np.ndarray) -> list[np.ndarray]:
+        """Every layer's output, input first, the logits (pre-softmax) last."""
+        hs = [x]
+        last = len(self.sizes) - 2
+        for i, (W, b) in enumerate(zip(self.params[0::2], self.params[1::2])):
+            z = hs[-1] @ W
+            z += b
+            hs.append(z if i == last else self._activate(z))
+        return hs
+
+    def forward(self, x: np.ndarray, logits: bool = False) -> np.ndarray:
+        """The network's output for ``x`` (shape ``(n_in,)`` or ``(batch, n_in)``); kept for :meth:`backward`.
+
+        Args:
+            x: one input or a batch of inputs.
+            logits: return the last layer's pre-softmax values instead of the probabilities
+                (the same as the output when ``output=None``).
+
+        Returns:
+            shape ``(n_out,)`` for one input, ``(batch, n_out)`` for a batch.
+        """
+        x, self._squeeze = self._as_batch(x)
+        hs = self._layers(x)
+        if self.output == "softmax":
+            hs.append(softmax(hs[-1]))
+        self._cache = hs
+        out = hs[-2] if (logits and self.output == "softmax") else hs[-1]
+        return out[0] if self._squeeze else out
+
+    def predict(self, x: np.ndarray, logits: bool = False) -> np.ndarray:
+        """Like :meth:`forward`, but keeps the cache of the last ``forward`` for a pending ``backward``.
+
+        Use it for values that are not differentiated, e.g. a target network's Q-values or the
+        greedy action.
+        """
+        x, squeeze = self._as_batch(x)
+        hs = self._layers(x)
+        out = softmax(hs[-1]) if (self.output == "softmax" and not logits) else hs[-1]
+        return out[0] if squeeze else out
+
+    __call__ = predict
+
+    # ------------------------------------------------------------------ backward
+    def backward_flat(self, grad: np.ndarray, wrt: str = "output", out: np.ndarray | None = None) -> np.ndarray:
+        """Backprop as one vector aligned with ``flat_params`` (see :meth:`backward`).
+
+        Args:
+            grad: the loss's gradient with respect to the output (or the logits), shaped like
+                the last :meth:`forward` result.
+            wrt: ``"output"`` or ``"logits"`` (see :meth:`backward`).
+            out: an optional preallocated vector of ``n_params`` floats to write into.
+        """
+        if self._cache is None:
+            raise RuntimeError("call forward(x) before backward(grad)")
+        if wrt not in ("output", "logits"):
+            raise ValueError(f"wrt must be 'output' or 'logits', got {wrt!r}")
+        hs = self._cache
+        delta = np.asarray(grad, dtype=self.dtype)
+        if self._squeeze:
+            delta = delta[None, :]
+        n_layers = len(self.sizes) - 1
+        if delta.shape != hs[n_layers].shape:
+            shape = hs[n_layers].shape[1:] if self._squeeze else hs[n_layers].shape
+            raise ValueError(f"grad must have the output's shape {shape}, got {np.shape(grad)}")
+        # Through the softmax: d logits = p * (d p - sum(d p * p)), the Jacobian-vector product.
+        if self.output == "softmax" and wrt == "output":
+            p = hs[-1]
+            delta = p * (delta - (delta * p).sum(axis=1, keepdims=True))
+        if out is None:
+            out = np.empty(self.n_params, dtype=self.dtype)
+        grads = self._views(out)
+        W = self.params[0::2]
+        # Last layer first: dW = h_prev^T delta, db = sum over the batch of delta.
+        for i in range(n_layers - 1, -1, -1):
+            h_prev = hs[i]
+            np.matmul(h_prev.T, delta, out=grads[2 * i])
+            np.sum(delta, axis=0, out=grads[2 * i + 1])
+            if i > 0:
+                # Propagate to the layer below through its activation f: f'(z) from its output h.
+                delta = delta @ W[i].T
+                if self.activation == "relu":
+                    delta *= h_prev > 0
+                elif self.activation == "tanh":
+                    delta *= 1.0 - h_prev * h_prev
+                elif self.activation == "sigmoid":
+                    delta *= h_prev * (1.0 - h_prev)
+        return out
+
+    def backward(self, grad: np.ndarray, wrt: str = "output") -> list[np.ndarray]:
+        """The gradient of the loss with respect to every parameter, in ``params`` order.
+
+        Args:
+            grad: the loss's gradient with respect to the last :meth:`forward` result, same
+                shape (a loss function's second return value).
+            wrt: ``"output"`` (default): ``grad`` is with respect to the network's output (the
+                probabilities for a softmax network, which backward then takes through the
+                softmax). ``"logits"``: ``grad`` is with respect to the pre-softmax values, as
+                :func:`softmax_cross_entropy` returns it (more accurate when a probability is
+                tiny). The two are the same for a linear output.
+
+        Returns:
+            ``[dW0, db0, dW1, db1, ...]``: new arrays (views of one fresh vector), safe to keep.
+        """
+        return self._views(self.backward_flat(grad, wrt))
+
+    # ------------------------------------------------------------------ copies, save, load
+    def copy_from(self, other: MLP, tau: float = 1.0) -> MLP:
+        """Set this network's parameters to ``other``'s (a target-network update); returns self.
+
+        With ``tau < 1`` it is a soft (Polyak) update ``theta <- tau * theta_other + (1 - tau) * theta``.
+        """
+        if other.sizes != self.sizes:
+            raise ValueError(f"cannot copy an MLP of sizes {other.sizes} into one of sizes {self.sizes}")
+        if not 0.0 < tau <= 1.0:
+            raise ValueError(f"tau must be in (0, 1], got {tau}")
+        if tau == 1.0:
+            np.copyto(self.flat_params, other.flat_params)
+        else:
+            self.flat_params *= 1.0 - tau
+            self.flat_params += tau * other.flat_params
+        return self
+
+    def copy(self) -> MLP:
+        """An independent network with the same architecture and parameters."""
+        clone = MLP(self.sizes, self.activation, self.output, seed=0, init=self.init, dtype=self.dtype)
+        return clone.copy_from(self)
+
+    def arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """The architecture and parameters as plain numpy arrays (what :meth:`save` writes).
+
+        ``prefix`` lets several networks share one ``.npz`` file (e.g. a DQN agent's file).
+        """
+        out = {
+            f"{prefix}sizes": np.array(self.sizes, dtype=np.int64),
+            f"{prefix}activation": np.array(self.activation),
+            f"{prefix}output": np.array(self.output or ""),
+            f"{prefix}init": np.array(self.init),
+        }
+        out.update({f"{prefix}param_{i}": p for i, p in enumerate(self.params)})
+        return out
+
+    @classmethod
+    def from_arrays(cls, arrays, prefix: str = "") -> MLP:
+        """Rebuild a network from :meth:`arrays` output (or an opened ``.npz``); exact round trip."""
+        try:
+            sizes = [int(n) for n in arrays[f"{prefix}sizes"]]
+            output = str(arrays[f"{prefix}output"]) or None
+            first = np.asarray(arrays[f"{prefix}param_0"])
+            net = cls(sizes, str(arrays[f"{prefix}activation"]), output, seed=0, init=str(arrays[f"{prefix}init"]),
+                      dtype=first.dtype)
+            for i, p in enumerate(net.params):
+                stored = np.asarray(arrays[f"{prefix}param_{i}"])
+                if stored.shape != p.shape:
+                    raise ValueError(f"param_{i} has shape {stored.shape}, expected {p.shape}")
+                p[...] = stored
+        except KeyError as error:
+            raise ValueError(f"not a saved sutton.nn.MLP: missing array {error.args[0]!r}") from None
+        return net
+
+    def save(self, path: str | Path) -> Path:
+        """Write the network to ``path`` (``.npz``, no pickle); returns the path written."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        np.savez(path, **self.arrays())
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> MLP:
+        """Read a network written by :meth:`save` (``allow_pickle=False``); parameters are bit-identical."""
+        with np.load(path, allow_pickle=False) as data:
+            return cls.from_arrays(data)
+
+
+# ---------------------------------------------------------------------------- optimisers
+def clip_by_global_norm(grads: Sequence[np.ndarray], max_norm: float) -> tuple[list[np.ndarray], float]:
+    """Scale all gradients together so that their joint L2 norm is at most ``max_norm``.
+
+    The global norm is ``sqrt(sum over arrays of sum(g**2))``; when it exceeds ``max_norm``
+    every array is multiplied by ``max_norm / norm`` (the direction is kept). PyTorch's
+    ``clip_grad_norm_``, which Stable-Baselines3's DQN applies with ``max_norm=10``.
+
+    Returns:
+        ``(clipped gradients, the norm before clipping)``; the inputs are not modified.
+
+    Example:
+        >>> clipped, norm = clip_by_global_norm([np.array([3.0]), np.array([4.0])], 1.0)
+        >>> norm, [round(float(g[0]), 12) for g in clipped]
+        (5.0, [0.6, 0.8])
+    """
+    if not max_norm > 0:
+        raise ValueError(f"max_norm must be > 0, got {max_norm}")
+    norm = float(np.sqrt(sum(float(np.vdot(g, g)) for g in grads)))
+    scale = max_norm / norm if norm > max_norm else 1.0
+    return [g * scale for g in grads], norm
+
+
+class Optimizer:
+    """Base class: ``step(params, grads)`` updates ``params`` in place and returns the gradient norm.
+
+    Args:
+        lr: the step size (an attribute, so a learning-rate schedule may change it between steps).
+        clip_norm: if given, gradients are first scaled to a global L2 norm of at most this
+            (:func:`clip_by_global_norm`).
+
+    The per-parameter state (moments) is created on the first step for the given list of
+    arrays; later steps must pass arrays of the same shapes (:meth:`reset` forgets the state).
+    """
+
+    def __init__(self, lr: float, clip_norm: float | None = None) -> None:
+        if not lr >= 0:
+            raise ValueError(f"lr must be >= 0, got {lr}")
+        if clip_norm is not None and not clip_norm > 0:
+            raise ValueError(f"clip_norm must be > 0 or None, got {clip_norm}")
+        self.lr = float(lr)
+        self.clip_norm = clip_norm
+        self.t = 0
+        self._state: list[list[np.ndarray]] | None = None
+        self._shapes: list[tuple] | None = None
+
+    def reset(self) -> None:
+        """Forget the moments and the step count."""
+        self.t = 0
+        self._state = None
+        self._shapes = None
+
+    def _slots(self) -> int:
+        return 0
+
+    def step(self, params: Sequence[np.ndarray], grads: Sequence[np.ndarray]) -> float:
+        """One update of every array in ``params`` (in place) from ``grads``; returns the global gradient norm."""
+        if len(params) != len(grads):
+            raise ValueError(f"{len(params)} parameter arrays but {len(grads)} gradients")
+        for p, g in zip(params, grads):
+            if p.shape != np.shape(g):
+                raise ValueError(f"a gradient of shape {np.shape(g)} for a parameter of shape {p.shape}")
+        shapes = [p.shape for p in params]
+        if self._state is None:
+            self._shapes = shapes
+            self._state = [[np.zeros_like(p) for p in params] for _ in range(self._slots())]
+        elif shapes != self._shapes:
+            raise ValueError(f"the parameters changed from shapes {self._shapes} to {shapes} since the first step; call reset()")
+        norm = float(np.sqrt(sum(float(np.vdot(g, g)) for g in grads)))
+        if self.clip_norm is not None and norm > self.clip_norm:
+            grads = [g * (self.clip_norm / norm) for g in grads]
+        self.t += 1
+        for i, (p, g) in enumerate(zip(params, grads)):
+            self._update(i, p, g)
+        return norm
+
+    def _update(self, i: int, p: np.ndarray, g: np.ndarray) -> None:
+        raise NotImplementedError
+
+
+class SGD(Optimizer):
+    """Stochastic gradient descent ``theta <- theta - lr * g``, optionally with momentum.
+
+    With ``momentum = mu > 0``: ``v <- mu * v + g``, ``theta <- theta - lr * v`` (PyTorch's form).
+
+    Example:
+        >>> p = [np.array([1.0])]
+        >>> _ = SGD(lr=0.1).step(p, [np.array([2.0])])
+        >>> p[0]
+        array([0.8])
+    """
+
+    def __init__(self, lr: float = 0.01, momentum: float = 0.0, clip_norm: float | None = None) -> None:
+        super().__init__(lr, clip_norm)
+        if not 0.0 <= momentum < 1.0:
+            raise ValueError(f"momentum must be in [0, 1), got {momentum}")
+        self.momentum = momentum
+
+    def _slots(self) -> int:
+        return 1 if self.momentum else 0
+
+    def _update(self, i: int, p: np.ndarray, g: np.ndarray) -> None:
+        if self.momentum:
+            v = self._state[0][i]
+            v *= self.momentum
+            v += g
+            g = v
+        p -= self.lr * g
+
+
+class RMSprop(Optimizer):
+    """RMSprop: divide the step by a running root-mean-square of the gradient.
+
+    ``s <- rho * s + (1 - rho) * g**2``, ``theta <- theta - lr * g / (sqrt(s) + eps)``. The
+    defaults are Keras' (``rho = 0.9``, ``eps = 1e-7``), which the seed notebook's REINFORCE used.
+    """
+
+    def __init__(self, lr: float = 0.001, rho: float = 0.9, eps: float = 1e-7, clip_norm: float | None = None) -> None:
+        super().__init__(lr, clip_norm)
+        if not 0.0 <= rho < 1.0:
+            raise ValueError(f"rho must be in [0, 1), got {rho}")
+        if not eps > 0:
+            raise ValueError(f"eps must be > 0, got {eps}")
+        self.rho, self.eps = rho, eps
+
+    def _slots(self) -> int:
+        return 1
+
+    def _update(self, i: int, p: np.ndarray, g: np.ndarray) -> None:
+        s = self._state[0][i]
+        s *= self.rho
+        s += (1.0 - self.rho) * g * g
+        p -= self.lr * g / (np.sqrt(s) + self.eps)
+
+
+class Adam(Optimizer):
+    """Adam (Kingma & Ba 2015): RMSprop with momentum and bias-corrected moment estimates.
+
+    ``m <- b1 m + (1 - b1) g``, ``v <- b2 v + (1 - b2) g**2``, then
+    ``theta <- theta - lr * m_hat / (sqrt(v_hat) + eps)`` with ``m_hat = m / (1 - b1**t)`` and
+    ``v_hat = v / (1 - b2**t)``. Defaults are the paper's and PyTorch's.
+
+    Example:
+        >>> x = [np.array([5.0])]
+        >>> opt = Adam(lr=0.1)
+        >>> for _ in range(300):
+        ...     _ = opt.step(x, [2 * x[0]])                # minimise x**2
+        >>> bool(abs(x[0][0]) < 1e-2)
+        True
+    """
+
+    def __init__(
+        self, lr: float = 0.001, beta1: float = 0.9, beta2: float = 0.999, eps: float = 1e-8, clip_norm: float | None = None
+    ) -> None:
+        super().__init__(lr, clip_norm)
+        if not (0.0 <= beta1 < 1.0 and 0.0 <= beta2 < 1.0):
+            raise ValueError(f"beta1 and beta2 must be in [0, 1), got {beta1}, {beta2}")
+        if not eps > 0:
+            raise ValueError(f"eps must be > 0, got {eps}")
+        self.beta1, self.beta2, self.eps = beta1, beta2, eps
+
+    def _slots(self) -> int:
+        return 2
+
+    def _update(self, i: int, p: np.ndarray, g: np.ndarray) -> None:
+        m, v = self._state[0][i], self._state[1][i]
+        m *= self.beta1
+        m += (1.0 - self.beta1) * g
+        v *= self.beta2
+        v += (1.0 - self.beta2) * (g * g)
+        # Bias correction folded into the step size (one scalar instead of two arrays).
+        step = self.lr * np.sqrt(1.0 - self.beta2**self.t) / (1.0 - self.beta1**self.t)
+        eps_hat = self.eps * np.sqrt(1.0 - self.beta2**self.t)
+        p -= step * m / (np.sqrt(v) + eps_hat)
+
+
+# ---------------------------------------------------------------------------- gradient check
+def numerical_gradient(f: Callable[[], float], params: Sequence[np.ndarray], eps: float = 1e-6) -> list[np.ndarray]:
+    """Central differences ``(f(theta + eps e_i) - f(theta - eps e_i)) / (2 eps)`` for every entry of every array.
+
+    ``f`` takes no arguments and reads ``params`` (perturbed in place, then restored exactly).
+    The error of the central difference is O(eps**2), against O(eps) for a one-sided one.
+
+    Example:
+        >>> x = np.array([1.0, 2.0])
+        >>> numerical_gradient(lambda: float(np.sum(x**3)), [x])[0].round(6)
+        array([ 3., 12.])
+    """
+    grads = []
+    for p in params:
+        g = np.zeros(p.shape)
+        if not p.flags.c_contiguous or not p.flags.writeable:
+            raise ValueError("parameters must be writeable C-contiguous arrays (they are perturbed in place)")
+        flat = p.reshape(-1)  # a view: perturbing it perturbs p
+        for j in range(flat.size):
+            original = flat[j]
+            flat[j] = original + eps
+            f_plus = f()
+            flat[j] = original - eps
+            f_minus = f()
+            flat[j] = original
+            g.reshape(-1)[j] = (f_plus - f_minus) / (2.0 * eps)
+        grads.append(g)
+    return grads
+
+
+def gradient_check(
+    fn: Callable[[], tuple[float, Sequence[np.ndarray]]], params: Sequence[np.ndarray], eps: float = 1e-6
+) -> float:
+    """The largest relative error between backprop's gradients and central differences.
+
+    ``fn()`` returns ``(loss, grads)`` at the current ``params`` (the analytic gradients, in
+    ``params`` order). For each array the relative error is
+    ``||g_analytic - g_numeric|| / max(||g_analytic|| + ||g_numeric||, 1e-12)``; the maximum over
+    arrays is returned. In float64 a correct backprop gives about 1e-9 or less; 1e-3 or more is
+    a bug.
+
+    Example:
+        >>> net = MLP((3, 5, 2), activation="tanh", seed=0)
+        >>> x, y = np.ones((4, 3)), np.zeros((4, 2))
+        >>> def fn():
+        ...     loss, dy = mse_loss(net.forward(x), y)
+        ...     return loss, net.backward(dy)
+        >>> bool(gradient_check(fn, net.params) < 1e-7)
+        True
+    """
+    _, analytic = fn()
+    analytic = [np.array(g, dtype=float, copy=True) for g in analytic]
+    if len(analytic) != len(params):
+        raise ValueError(f"fn returned {len(analytic)} gradients for {len(params)} parameter arrays")
+    numeric = numerical_gradient(lambda: float(fn()[0]), params, eps)
+    worst = 0.0
+    for a, n in zip(analytic, numeric):
+        scale = max(float(np.linalg.norm(a) + np.linalg.norm(n)), 1e-12)
+        worst = max(worst, float(np.linalg.norm(a - n)) / scale)
+    return worst

@@ -1,0 +1,226 @@
+"""Tests of the model layer: TabularMDP, its gymnasium env, and the named models."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from hypothesis import given
+
+from strategies import mdps
+from sutton.mdp import InvalidMDPError, TabularMDP
+from sutton.models import cliff_walking, frozen_lake, gamblers_problem, gridworld, random_mdp, taxi
+
+
+# ---------------------------------------------------------------- validation
+@pytest.mark.parametrize(
+    "transitions, message",
+    [
+        ([[[(-0.5, 0, 0.0, True), (1.5, 0, 0.0, True)]]], "negative or NaN"),
+        ([[[(float("nan"), 0, 0.0, True)]]], "negative or NaN"),
+        ([[[(0.5, 0, 0.0, True), (0.4, 0, 1.0, True)]]], "sum to 0.9"),
+        ([[[(1.0, 3, 0.0, False)]]], "outside"),
+        ([[[(1.0, 0, float("nan"), True)]]], "NaN or infinite"),
+        ([[[(1.0, 0, float("inf"), True)]]], "NaN or infinite"),
+        ([[]], "no actions"),
+        ([[[]]], "empty outcome list"),
+        ([], "no states"),
+    ],
+)
+def test_invalid_dynamics_raise_a_named_error(transitions, message):
+    """Each kind of malformed p(s', r | s, a) is refused with a message that says what is wrong."""
+    with pytest.raises(InvalidMDPError, match=message):
+        TabularMDP(transitions)
+
+
+def test_error_names_the_state_and_action():
+    """A student debugging a model needs to know where the fault is."""
+    good = [(1.0, 0, 0.0, True)]
+    with pytest.raises(InvalidMDPError, match="state 1, action 2"):
+        TabularMDP([[good], [good, good, [(0.7, 0, 0.0, True)]]])
+
+
+def test_probability_tolerance_is_1e_minus_9():
+    """Rounding noise below 1e-9 is accepted; anything larger is an error."""
+    TabularMDP([[[(0.5 + 5e-10, 0, 0.0, True), (0.5, 0, 1.0, True)]]])
+    with pytest.raises(InvalidMDPError):
+        TabularMDP([[[(0.5 + 5e-9, 0, 0.0, True), (0.5, 0, 1.0, True)]]])
+
+
+def test_bad_initial_distribution_is_refused():
+    mdp_transitions = [[[(1.0, 0, 0.0, True)]], [[(1.0, 0, 0.0, True)]]]
+    with pytest.raises(ValueError, match="sums to"):
+        TabularMDP(mdp_transitions, initial=[0.5, 0.6])
+    with pytest.raises(ValueError, match="shape"):
+        TabularMDP(mdp_transitions, initial=[1.0])
+
+
+# ---------------------------------------------------------------- derived arrays
+@given(mdps(episodic=True))
+def test_derived_arrays_match_the_outcome_lists(mdp):
+    """R and P are sums over the outcome lists: R the expected reward, P the continuing mass."""
+    for s in range(mdp.n_states):
+        for a in range(mdp.n_actions):
+            outcomes = mdp.transitions[s][a]
+            assert mdp.R[s, a] == pytest.approx(sum(p * r for p, _, r, _ in outcomes), abs=1e-12)
+            expected = np.zeros(mdp.n_states)
+            for p, s2, _, done in outcomes:
+                if not done:
+                    expected[s2] += p
+            np.testing.assert_allclose(mdp.P[s, a], expected, atol=1e-12)
+            terminating = sum(p for p, _, _, done in outcomes if done)
+            assert mdp.P[s, a].sum() + terminating == pytest.approx(1.0, abs=1e-9)
+
+
+@given(mdps())
+def test_expected_next_value_equals_dense_product(mdp):
+    """The sparse look-ahead is the same number as the dense P @ V."""
+    V = np.linspace(-1, 2, mdp.n_states)
+    np.testing.assert_allclose(mdp.expected_next_value(V), mdp.P @ V, atol=1e-12)
+
+
+def test_repeated_outcomes_are_merged():
+    """FrozenLake lists the same next state twice at the edges; the model adds them up."""
+    mdp = TabularMDP([[[(0.25, 0, 1.0, False), (0.25, 0, 1.0, False), (0.5, 0, 0.0, True)]]])
+    assert len(mdp.transitions[0][0]) == 2
+    assert mdp.P[0, 0, 0] == pytest.approx(0.5)
+
+
+# ---------------------------------------------------------------- gymnasium models
+def test_frozen_lake_model_matches_gymnasium_table():
+    """from_gymnasium keeps every outcome of env.unwrapped.P (merged), except for absorbed terminal states."""
+    env = gym.make("FrozenLake-v1")
+    mdp = frozen_lake()
+    P = env.unwrapped.P
+    for s in range(16):
+        if mdp.terminal[s]:
+            continue
+        for a in range(4):
+            expected = np.zeros(16)
+            for p, s2, _, done in P[s][a]:
+                if not done:
+                    expected[s2] += p
+            np.testing.assert_allclose(mdp.P[s, a], expected)
+    assert set(np.flatnonzero(mdp.terminal)) == {5, 7, 11, 12, 15}
+    assert mdp.labels[6] == (1, 2)
+
+
+def test_frozen_lake_8x8_and_custom_maps():
+    assert frozen_lake("8x8").n_states == 64
+    custom = frozen_lake(desc=["SFH", "FFG"], is_slippery=False)
+    assert custom.n_states == 6 and set(np.flatnonzero(custom.terminal)) == {2, 5}
+
+
+def test_cliff_walking_goal_is_terminal_and_cliff_returns_to_start():
+    """CliffWalking's goal moves on in P; the terminated flag is what ends it (the model absorbs it)."""
+    mdp = cliff_walking()
+    assert mdp.terminal[47] and mdp.terminal.sum() == 1
+    assert mdp.transitions[36][1] == ((1.0, 36, -100.0, False),)  # right from the start: into the cliff
+    assert mdp.initial[36] == 1.0
+
+
+def test_taxi_model_has_gymnasium_start_distribution():
+    mdp = taxi()
+    assert (mdp.n_states, mdp.n_actions) == (500, 6)
+    assert np.count_nonzero(mdp.initial) == 300
+    assert mdp.labels[gym.make("Taxi-v4").unwrapped.encode(1, 2, 3, 0)] == (1, 2, 3, 0)
+
+
+def test_gridworld_is_example_4_1():
+    """Four actions, -1 per step, moves off the grid stay put, two terminal corners."""
+    mdp = gridworld()
+    assert mdp.terminal.tolist() == [True] + [False] * 14 + [True]
+    assert mdp.transitions[4][0] == ((1.0, 0, -1.0, True),)  # up from 4 ends in the corner
+    assert mdp.transitions[7][1] == ((1.0, 7, -1.0, False),)  # right from 7 hits the wall
+    assert np.all(mdp.R[~mdp.terminal] == -1)
+
+
+def test_gamblers_problem_stakes():
+    """State s has stakes 1..min(s, 100 - s); action a is a stake of a + 1; +1 only on reaching the goal."""
+    mdp = gamblers_problem()
+    assert mdp.action_mask.sum(axis=1)[[1, 50, 99]].tolist() == [1, 50, 1]
+    assert mdp.transitions[60][39] == ((0.4, 100, 1.0, True), (0.6, 20, 0.0, False))
+    with pytest.raises(ValueError):
+        gamblers_problem(p_heads=1.5)
+
+
+def test_random_mdp_is_reproducible_and_episodic_terminates():
+    a, b = random_mdp(4, 2, seed=3), random_mdp(4, 2, seed=3)
+    np.testing.assert_array_equal(a.P, b.P)
+    assert np.all(a.P.sum(axis=2) <= 0.9 + 1e-12)  # at least 10% termination per step
+    assert np.allclose(random_mdp(4, 2, seed=3, episodic=False).P.sum(axis=2), 1.0)
+
+
+# ---------------------------------------------------------------- the env
+@pytest.mark.parametrize("model", [gridworld, frozen_lake, taxi, cliff_walking])
+def test_to_env_passes_gymnasium_env_checker(model):
+    """(The gambler's problem is left out: check_env steps random actions, and most stakes
+    are unavailable in most states, which its env refuses by design.)"""
+    check_env(model().to_env(), skip_render_check=True)
+
+
+def test_env_reset_to_a_chosen_state():
+    env = gridworld().to_env()
+    state, _ = env.reset(seed=1, options={"state": 9})
+    assert state == 9
+    with pytest.raises(ValueError, match="state index"):
+        env.reset(options={"state": 16})
+
+
+def test_env_refuses_unavailable_action():
+    env = gamblers_problem().to_env()
+    env.reset(seed=0, options={"state": 1})
+    with pytest.raises(ValueError, match="not available"):
+        env.step(5)
+
+
+def test_env_time_limit_truncates():
+    env = gridworld().to_env(max_episode_steps=3)
+    env.reset(seed=0, options={"state": 5})
+    flags = [env.step(0)[3] for _ in range(3)]  # up, up, up: 5 -> 1 -> 1 -> 1, never terminal
+    assert flags == [False, False, True]
+
+
+def test_env_same_seed_same_trajectory():
+    def trajectory(seed):
+        env = frozen_lake().to_env(max_episode_steps=100)
+        s, _ = env.reset(seed=seed)
+        out = [s]
+        for t in range(200):
+            s, r, term, trunc, _ = env.step(t % 4)
+            out.append(s)
+            if term or trunc:
+                s, _ = env.reset()
+                out.append(s)
+        return out
+
+    assert trajectory(7) == trajectory(7)
+    assert trajectory(7) != trajectory(8)
+
+
+def test_env_outcome_frequencies_match_probabilities():
+    """Next-state frequencies agree with p(s'|s,a) within 4 standard errors (n = 20,000 draws).
+
+    Each frequency is a binomial mean; its standard error is sqrt(p (1 - p) / n) < 0.0036, so
+    a 4-sigma band fails by chance with probability about 6e-5 per check, and the seed is fixed.
+    """
+    mdp = frozen_lake()
+    env = mdp.to_env()
+    n = 20_000
+    counts = np.zeros(mdp.n_states)
+    env.reset(seed=123)
+    for _ in range(n):
+        env.reset(options={"state": 6})
+        counts[env.step(1)[0]] += 1  # down from (1, 2): to 10, 5 or 7
+    p = mdp.P[6, 1] + np.array([0 if s not in (5, 7) else 1 / 3 for s in range(16)])  # holes terminate
+    stderr = np.sqrt(p * (1 - p) / n)
+    assert np.all(np.abs(counts / n - p) <= 4 * stderr + 1e-12)
+
+
+def test_env_start_distribution_matches_initial():
+    """Every start state drawn from the Taxi env lies in the support of the model's initial distribution."""
+    mdp = taxi()
+    env = mdp.to_env()
+    starts = {env.reset(seed=s)[0] for s in range(200)}
+    assert all(mdp.initial[s] > 0 for s in starts)
