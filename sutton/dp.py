@@ -43,6 +43,9 @@ __all__ = [
 EXERCISES = ("policy_evaluation", "q_from_v", "policy_improvement", "policy_iteration", "value_iteration")
 
 
+_DENSE_MAX_STATES = 256  # measured: a dense P @ V beats the sparse gather below about this size
+
+
 class ConvergenceError(ValueError):
     """An iteration reached its sweep limit without meeting its stopping rule."""
 
@@ -170,13 +173,13 @@ def policy_evaluation(
     # Initialize V(s) arbitrarily, and V(terminal) = 0
     V = _initial_values(mdp, V)
     r_pi, weights, next_states = _expected_model(mdp, pi)
-    successors = _successor_lists(weights, next_states) if in_place else None
+    successors = _successor_lists(gamma * weights, next_states) if in_place else None
     history = [V.copy()] if record_history else None
     deltas = []
     # Loop ... until delta < theta
     for _ in range(max_sweeps):
         if in_place:
-            delta = _evaluation_sweep_in_place(V, r_pi, successors, gamma)
+            delta = _evaluation_sweep_in_place(V, r_pi, successors)
         else:
             delta = _evaluation_sweep_two_array(V, r_pi, weights, next_states, gamma)
         deltas.append(delta)
@@ -196,14 +199,25 @@ def policy_evaluation(
     )
 
 
-def _evaluation_sweep_in_place(V, r_pi, successors, gamma) -> float:
-    """One sweep of the box: each V(s) is replaced at once, so later states see it."""
-    values = V.tolist()  # Python floats: an element-wise loop over lists is faster than over arrays
+def _evaluation_sweep_in_place(V, r_pi, successors) -> float:
+    """One sweep of the box: each V(s) is replaced at once, so later states see it.
+
+    ``successors[s]`` lists ``(gamma * P_pi(s'|s), s')``. Python floats in plain loops: for
+    a sequential sweep that is several times faster than numpy calls per state.
+    """
+    values = V.tolist()
     delta = 0.0
     for s, (r, outcomes) in enumerate(zip(r_pi.tolist(), successors)):
         v = values[s]
-        values[s] = r + gamma * sum(p * values[s_next] for p, s_next in outcomes)
-        delta = max(delta, abs(v - values[s]))
+        # V(s) <- sum_a pi(a|s) sum_{s',r} p(s',r|s,a) [r + gamma V(s')]
+        new = r
+        for gamma_p, s_next in outcomes:
+            new += gamma_p * values[s_next]
+        values[s] = new
+        # delta <- max(delta, |v - V(s)|)
+        change = new - v if new > v else v - new
+        if change > delta:
+            delta = change
     V[:] = values
     return delta
 
@@ -406,13 +420,15 @@ def value_iteration(
     V = _initial_values(mdp, V)
     history = [V.copy()] if record_history else None
     deltas = []
-    actions = _action_outcomes(mdp) if in_place else None
+    actions = _action_outcomes(mdp, gamma) if in_place else None
+    lookahead = None if in_place else _discounted_lookahead(mdp, gamma)
+    R_by_action = np.where(mdp.action_mask, mdp.R, -np.inf).T.copy()  # unavailable actions never win the max
     # Loop ... until delta < theta
     for _ in range(max_sweeps):
         if in_place:
-            delta = _optimality_sweep_in_place(V, actions, gamma)
+            delta = _optimality_sweep_in_place(V, actions)
         else:
-            delta = _optimality_sweep_two_array(V, mdp, gamma)
+            delta = _optimality_sweep_two_array(V, R_by_action, lookahead)
         deltas.append(delta)
         if record_history:
             history.append(V.copy())
@@ -432,24 +448,39 @@ def value_iteration(
     )
 
 
-def _optimality_sweep_in_place(V, actions, gamma) -> float:
-    """One sweep of the box: V(s) <- max_a sum p [r + gamma V(s')], each state in turn."""
+def _optimality_sweep_in_place(V, actions) -> float:
+    """One sweep of the box: V(s) <- max_a sum p [r + gamma V(s')], each state in turn.
+
+    ``actions[s]`` lists, per available action, ``(R(s, a), [(gamma * p, s'), ...])``.
+    """
     values = V.tolist()
     delta = 0.0
     for s, state_actions in enumerate(actions):
         v = values[s]
-        values[s] = max(r + gamma * sum(p * values[s_next] for p, s_next in outcomes) for r, outcomes in state_actions)
-        delta = max(delta, abs(v - values[s]))
+        # V(s) <- max_a sum_{s',r} p(s',r|s,a) [r + gamma V(s')]
+        best = -math.inf
+        for r, outcomes in state_actions:
+            q = r
+            for gamma_p, s_next in outcomes:
+                q += gamma_p * values[s_next]
+            if q > best:
+                best = q
+        values[s] = best
+        # delta <- max(delta, |v - V(s)|)
+        change = best - v if best > v else v - best
+        if change > delta:
+            delta = change
     V[:] = values
     return delta
 
 
-def _optimality_sweep_two_array(V, mdp, gamma) -> float:
+def _optimality_sweep_two_array(V, R_by_action, lookahead) -> float:
     """One sweep from the old values only, for all states at once: V_{k+1} = max_a (R + gamma P V_k)."""
     v = V.copy()
-    Q = mdp.R + gamma * mdp.expected_next_value(v)
-    V[:] = np.max(np.where(mdp.action_mask, Q, -np.inf), axis=1)
-    return float(np.max(np.abs(V - v), initial=0.0))
+    Q = lookahead(v)
+    Q += R_by_action
+    np.max(Q, axis=0, out=V)
+    return float(np.abs(V - v).max())
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -465,16 +496,35 @@ def _expected_model(mdp: TabularMDP, pi: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def _successor_lists(weights: np.ndarray, next_states: np.ndarray) -> list:
-    """Per state, the ``(probability, next_state)`` pairs with non-zero probability, as Python lists."""
+    """Per state, the ``(weight, next_state)`` pairs with non-zero weight, as Python lists."""
     return [[(p, s2) for p, s2 in zip(w_s, n_s) if p > 0] for w_s, n_s in zip(weights.tolist(), next_states.tolist())]
 
 
-def _action_outcomes(mdp: TabularMDP) -> list:
-    """Per state, per available action: ``(R(s, a), [(probability, next_state), ...])``."""
+def _discounted_lookahead(mdp: TabularMDP, gamma: float):
+    """A function V -> gamma sum_{s'} P[s, a, s'] V[s'], laid out as (n_actions, n_states).
+
+    With actions first, the max over actions reduces over rows, which numpy does several
+    times faster than over the short last axis. Small models use one dense matrix product;
+    large sparse ones (Taxi) gather their few successors.
+    """
+    n_states, n_actions = mdp.n_states, mdp.n_actions
+    if n_states <= _DENSE_MAX_STATES:
+        rows = gamma * mdp.P.transpose(1, 0, 2).reshape(n_actions * n_states, n_states)
+        return lambda V: (rows @ V).reshape(n_actions, n_states)
+    probs = gamma * mdp.next_probs.transpose(1, 0, 2)
+    successors = np.ascontiguousarray(mdp.next_states.transpose(1, 0, 2))
+    return lambda V: np.einsum("ask,ask->as", probs, V[successors])
+
+
+def _action_outcomes(mdp: TabularMDP, gamma: float) -> list:
+    """Per state, per available action: ``(R(s, a), [(gamma * probability, next_state), ...])``."""
+    R, probs, successors = mdp.R.tolist(), (gamma * mdp.next_probs).tolist(), mdp.next_states.tolist()
+    mask = mdp.action_mask.tolist()
     return [
         [
-            (float(mdp.R[s, a]), [(float(p), int(s2)) for p, s2 in zip(mdp.next_probs[s, a], mdp.next_states[s, a]) if p > 0])
-            for a in np.flatnonzero(mdp.action_mask[s])
+            (R[s][a], [(p, s2) for p, s2 in zip(probs[s][a], successors[s][a]) if p > 0])
+            for a in range(mdp.n_actions)
+            if mask[s][a]
         ]
         for s in range(mdp.n_states)
     ]

@@ -239,7 +239,7 @@ class TabularEnv(gym.Env):
             [[(int(s2), float(r), bool(d)) for _, s2, r, d in outcomes] for outcomes in actions]
             for actions in mdp.transitions
         ]
-        self._initial_cumulative = np.cumsum(mdp.initial)
+        self._initial_cumulative = np.cumsum(mdp.initial).tolist()  # a list: bisect on it is ~10x faster than searchsorted
         self._uniforms: list[float] = []
         self._state = 0
         self._elapsed = 0
@@ -260,7 +260,7 @@ class TabularEnv(gym.Env):
             self._state = int(s)
         else:
             u = self._uniform()
-            self._state = min(int(np.searchsorted(self._initial_cumulative, u, side="right")), self.mdp.n_states - 1)
+            self._state = min(bisect.bisect_right(self._initial_cumulative, u), self.mdp.n_states - 1)
         self._elapsed = 0
         return self._state, {}
 
