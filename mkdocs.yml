@@ -18,6 +18,7 @@ theme:
 
 hooks:
   - docs/hooks/katex.py
+  - docs/hooks/experiments.py
 
 markdown_extensions:
   - admonition
