@@ -173,7 +173,10 @@ def policy_evaluation(
     # Initialize V(s) arbitrarily, and V(terminal) = 0
     V = _initial_values(mdp, V)
     r_pi, weights, next_states = _expected_model(mdp, pi)
-    successors = _successor_lists(gamma * weights, next_states) if in_place else None
+    if in_place:
+        successors = _successor_lists(gamma * weights, next_states)
+    else:
+        lookahead = _discounted_policy_lookahead(mdp, pi, gamma, weights, next_states)
     history = [V.copy()] if record_history else None
     deltas = []
     # Loop ... until delta < theta
@@ -181,7 +184,7 @@ def policy_evaluation(
         if in_place:
             delta = _evaluation_sweep_in_place(V, r_pi, successors)
         else:
-            delta = _evaluation_sweep_two_array(V, r_pi, weights, next_states, gamma)
+            delta = _evaluation_sweep_two_array(V, r_pi, lookahead)
         deltas.append(delta)
         if record_history:
             history.append(V.copy())
@@ -222,11 +225,11 @@ def _evaluation_sweep_in_place(V, r_pi, successors) -> float:
     return delta
 
 
-def _evaluation_sweep_two_array(V, r_pi, weights, next_states, gamma) -> float:
+def _evaluation_sweep_two_array(V, r_pi, lookahead) -> float:
     """One sweep from the old values only: V_{k+1} = r_pi + gamma P_pi V_k for all states at once."""
     v = V.copy()
-    V[:] = r_pi + gamma * np.einsum("sk,sk->s", weights, v[next_states])
-    return float(np.max(np.abs(V - v), initial=0.0))
+    np.add(r_pi, lookahead(v), out=V)
+    return float(np.abs(V - v).max())
 
 
 # ---------------------------------------------------------------------------- eq. 4.6
@@ -498,6 +501,15 @@ def _expected_model(mdp: TabularMDP, pi: np.ndarray) -> tuple[np.ndarray, np.nda
 def _successor_lists(weights: np.ndarray, next_states: np.ndarray) -> list:
     """Per state, the ``(weight, next_state)`` pairs with non-zero weight, as Python lists."""
     return [[(p, s2) for p, s2 in zip(w_s, n_s) if p > 0] for w_s, n_s in zip(weights.tolist(), next_states.tolist())]
+
+
+def _discounted_policy_lookahead(mdp: TabularMDP, pi: np.ndarray, gamma: float, weights, next_states):
+    """A function V -> gamma sum_{s'} P_pi(s'|s) V[s']: dense for small models, sparse for large."""
+    if mdp.n_states <= _DENSE_MAX_STATES:
+        rows = gamma * np.einsum("sa,sat->st", pi, mdp.P)
+        return lambda V: rows @ V
+    weights = gamma * weights
+    return lambda V: np.einsum("sk,sk->s", weights, V[next_states])
 
 
 def _discounted_lookahead(mdp: TabularMDP, gamma: float):
