@@ -13,6 +13,7 @@ from sutton.dp import (
     q_from_v,
     value_iteration,
 )
+from sutton.mc import first_visit_mc_prediction, mc_exploring_starts, on_policy_mc_control
 from sutton.mdp import InvalidMDPError, TabularEnv, TabularMDP
 from sutton.policies import epsilon_greedy_action, epsilon_greedy_policy, greedy_policy
 
@@ -29,6 +30,9 @@ __all__ = [
     "policy_improvement",
     "policy_iteration",
     "value_iteration",
+    "first_visit_mc_prediction",
+    "mc_exploring_starts",
+    "on_policy_mc_control",
     "greedy_policy",
     "epsilon_greedy_policy",
     "epsilon_greedy_action",

@@ -455,10 +455,8 @@ def blackjack() -> TabularMDP:
         labels[s] = (21, dealer_card, 1, "natural")
         # A natural wins when the player sticks, unless the dealer has one too (a draw).
         p_both = dealer["natural"]
-        transitions[s] = [
-            [(1.0 - p_both, BLACKJACK_TERMINAL, 1.0, True), (p_both, BLACKJACK_TERMINAL, 0.0, True)],
-            _hit_outcomes(21, True, dealer_card),
-        ]
+        stick = [(1.0 - p_both, BLACKJACK_TERMINAL, 1.0, True), (p_both, BLACKJACK_TERMINAL, 0.0, True)]
+        transitions[s] = [[o for o in stick if o[0] > 0], _hit_outcomes(21, True, dealer_card)]
     labels[BLACKJACK_TERMINAL] = "terminal"
     transitions[BLACKJACK_TERMINAL] = [[(1.0, BLACKJACK_TERMINAL, 0.0, True)]] * 2
     initial = np.zeros(BLACKJACK_TERMINAL + 1)

@@ -299,8 +299,12 @@ class MLP:
         self.dtype = np.dtype(dtype)
         # One contiguous vector holds every parameter; W_i and b_i are views of it.
         self._shapes = [shape for n_in, n_out in zip(sizes[:-1], sizes[1:]) for shape in ((n_in, n_out), (n_out,))]
-        self.flat_params = np.zeros(sum(int(np.prod(s)) for s in self._shapes), dtype=self.dtype)
+        sizes_flat = [int(np.prod(shape)) for shape in self._shapes]
+        self._offsets = np.concatenate([[0], np.cumsum(sizes_flat)]).astype(int).tolist()
+        self.flat_params = np.zeros(self._offsets[-1], dtype=self.dtype)
         self.params = self._views(self.flat_params)
+        self._grad_views: tuple[np.ndarray, list[np.ndarray]] | None = None  # views of the last `out` vector
+        self._ones: np.ndarray = np.ones(0, dtype=self.dtype)
         rng = np.random.default_rng(seed)
         for W, (n_in, n_out) in zip(self.params[0::2], zip(sizes[:-1], sizes[1:])):
             W[...] = _init_weights(init, n_in, n_out, rng)
@@ -309,12 +313,8 @@ class MLP:
 
     # ------------------------------------------------------------------ structure
     def _views(self, flat: np.ndarray) -> list[np.ndarray]:
-        views, start = [], 0
-        for shape in self._shapes:
-            size = int(np.prod(shape))
-            views.append(flat[start : start + size].reshape(shape))
-            start += size
-        return views
+        o = self._offsets
+        return [flat[o[k] : o[k + 1]].reshape(shape) for k, shape in enumerate(self._shapes)]
 
     @property
     def weights(self) -> list[np.ndarray]:
@@ -356,10 +356,11 @@ class MLP:
     def _layers(self, x: np.ndarray) -> list[np.ndarray]:
         """Every layer's output, input first, the logits (pre-softmax) last."""
         hs = [x]
-        last = len(self.sizes) - 2
-        for i, (W, b) in enumerate(zip(self.params[0::2], self.params[1::2])):
-            z = hs[-1] @ W
-            z += b
+        params = self.params
+        last = len(params) - 2
+        for i in range(0, last + 2, 2):
+            z = hs[-1] @ params[i]
+            z += params[i + 1]
             hs.append(z if i == last else self._activate(z))
         return hs
 
@@ -423,18 +424,28 @@ class MLP:
             delta = p * (delta - (delta * p).sum(axis=1, keepdims=True))
         if out is None:
             out = np.empty(self.n_params, dtype=self.dtype)
-        grads = self._views(out)
-        W = self.params[0::2]
-        # Last layer first: dW = h_prev^T delta, db = sum over the batch of delta.
+            grads = self._views(out)
+        elif self._grad_views is not None and self._grad_views[0] is out:
+            grads = self._grad_views[1]  # the same buffer as last time: reuse its views
+        else:
+            if out.shape != (self.n_params,) or out.dtype != self.dtype:
+                raise ValueError(f"out must be a vector of {self.n_params} {self.dtype} values, got {out.shape} {out.dtype}")
+            grads = self._views(out)
+            self._grad_views = (out, grads)
+        batch = delta.shape[0]
+        if self._ones.shape[0] != batch:
+            self._ones = np.ones(batch, dtype=self.dtype)
+        params = self.params
+        # Last layer first: dW = h_prev^T delta, db = sum over the batch of delta (as ones @ delta).
         for i in range(n_layers - 1, -1, -1):
             h_prev = hs[i]
             np.matmul(h_prev.T, delta, out=grads[2 * i])
-            np.sum(delta, axis=0, out=grads[2 * i + 1])
+            np.matmul(self._ones, delta, out=grads[2 * i + 1])
             if i > 0:
                 # Propagate to the layer below through its activation f: f'(z) from its output h.
-                delta = delta @ W[i].T
+                delta = delta @ params[2 * i].T
                 if self.activation == "relu":
-                    delta *= h_prev > 0
+                    np.multiply(delta, h_prev > 0, out=delta)
                 elif self.activation == "tanh":
                     delta *= 1.0 - h_prev * h_prev
                 elif self.activation == "sigmoid":
@@ -689,18 +700,27 @@ class Adam(Optimizer):
         self.beta1, self.beta2, self.eps = beta1, beta2, eps
 
     def _slots(self) -> int:
-        return 2
+        return 3  # m, v and a scratch array (in-place arithmetic, no allocation per step)
 
     def _update(self, i: int, p: np.ndarray, g: np.ndarray) -> None:
-        m, v = self._state[0][i], self._state[1][i]
+        m, v, tmp = self._state[0][i], self._state[1][i], self._state[2][i]
+        # m <- b1 m + (1 - b1) g
         m *= self.beta1
-        m += (1.0 - self.beta1) * g
+        np.multiply(g, 1.0 - self.beta1, out=tmp)
+        m += tmp
+        # v <- b2 v + (1 - b2) g^2
         v *= self.beta2
-        v += (1.0 - self.beta2) * (g * g)
-        # Bias correction folded into the step size (one scalar instead of two arrays).
-        step = self.lr * np.sqrt(1.0 - self.beta2**self.t) / (1.0 - self.beta1**self.t)
-        eps_hat = self.eps * np.sqrt(1.0 - self.beta2**self.t)
-        p -= step * m / (np.sqrt(v) + eps_hat)
+        np.multiply(g, g, out=tmp)
+        tmp *= 1.0 - self.beta2
+        v += tmp
+        # theta <- theta - lr m_hat / (sqrt(v_hat) + eps), the bias corrections folded into two scalars.
+        correction = np.sqrt(1.0 - self.beta2**self.t)
+        step = self.lr * correction / (1.0 - self.beta1**self.t)
+        np.sqrt(v, out=tmp)
+        tmp += self.eps * correction
+        np.divide(m, tmp, out=tmp)
+        tmp *= step
+        p -= tmp
 
 
 # ---------------------------------------------------------------------------- gradient check

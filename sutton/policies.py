@@ -20,6 +20,7 @@ __all__ = [
     "as_schedule",
     "linear_schedule",
     "exponential_schedule",
+    "PerVisit",
 ]
 
 
@@ -178,3 +179,32 @@ def exponential_schedule(start: float, end: float, decay: float) -> Schedule:
     if not 0 < decay <= 1:
         raise ValueError(f"decay must be in (0, 1], got {decay}")
     return lambda t: max(end, start * decay**t)
+
+
+class PerVisit:
+    """A step-size schedule of the *visit count*: ``alpha = schedule(n)`` for the n-th update of a pair.
+
+    Chapter 6's algorithms call an ``alpha`` schedule with the episode number. Wrapped in
+    ``PerVisit``, it is called instead with ``n = 1, 2, ...``, the number of updates of the
+    state-action pair (or state, for prediction) so far, including the current one, as the
+    step sizes ``alpha_n(a)`` of §2.5 (eq. 2.7): ``PerVisit(lambda n: 1 / n)`` makes each
+    estimate a sample average of its targets, and any schedule with ``sum alpha_n = inf``,
+    ``sum alpha_n**2 < inf`` meets the stochastic-approximation conditions for every pair,
+    however rarely it is visited.
+
+    Example:
+        >>> alpha = PerVisit(lambda n: 1 / n)
+        >>> alpha(1), alpha(4)
+        (1.0, 0.25)
+    """
+
+    def __init__(self, schedule: Schedule) -> None:
+        if not callable(schedule):
+            raise TypeError(f"PerVisit needs a callable schedule of the visit count, got {schedule!r}")
+        self.schedule = schedule
+
+    def __call__(self, n: int) -> float:
+        return self.schedule(n)
+
+    def __repr__(self) -> str:
+        return f"PerVisit({self.schedule!r})"

@@ -6,10 +6,15 @@ wrapped env like on any other.
 
 from __future__ import annotations
 
+import math
+from typing import Sequence
+
 import gymnasium as gym
 import numpy as np
 
 __all__: list[str] = [
+    "Discretize",
+    "BlackjackObservation",
     "MOUNTAIN_CAR_REWARD_SYSTEMS",
     "DistanceFromBottomReward",
     "OneForFinishReward",
@@ -17,6 +22,173 @@ __all__: list[str] = [
     "VelocityReward",
     "mountain_car_reward",
 ]
+
+
+# ---------------------------------------------------------------------------- Discretize (Box -> Discrete)
+class Discretize(gym.ObservationWrapper):
+    """Map a ``Box`` observation to one ``Discrete`` index: the cell of a grid of bins that holds it.
+
+    Tabular methods (Chapters 5 and 6) need a finite state space; this wrapper cuts each
+    dimension of a Box into equal bins between a lower and an upper bound and numbers the
+    cells of the grid row-major (the last dimension varies fastest), so the observation
+    becomes one int in ``0 .. n_states - 1``. Give either the number of bins or the bin width
+    of each dimension. A value below the lower bound falls in the first bin, one at or above
+    the upper bound in the last bin: every observation maps to a valid index. With
+    ``widths``, a dimension gets ``ceil((high - low) / width)`` bins, the last one reaching up
+    to ``low + n * width`` (the upper bound, or a little past it).
+
+    Unbounded dimensions (CartPole's velocities) need bounds from you (``low``/``high``;
+    ``None`` entries keep the space's own bound). A grid with more than ``max_states``
+    cells is refused with the count: its Q table would not fit in memory and almost no cell
+    would be visited twice. ``sparse=True`` numbers only the cells that are actually
+    visited, in order of first visit, as a dictionary-based Q table does (the seed notebook's
+    bins of width 0.0001); the observation space is then ``Discrete(max_states)`` and
+    visiting more than ``max_states`` distinct cells raises an error.
+
+    Args:
+        env: an env whose observation space is a ``Box``.
+        bins: bins per dimension (one int for all dimensions, or one per dimension).
+        widths: bin width per dimension (one number or one per dimension); give exactly
+            one of ``bins`` and ``widths``.
+        low: lower bounds of the grid, one per dimension (``None`` entries, or ``None``
+            for all, take the space's bound).
+        high: upper bounds of the grid, likewise.
+        max_states: the largest number of cells allowed (visited cells when ``sparse``).
+        sparse: number the visited cells only (see above).
+
+    Attributes:
+        n_bins: the number of bins of each dimension.
+        low, high, widths: the grid's bounds and bin widths per dimension (float arrays).
+        n_cells: the number of cells of the full grid (a Python int; can be huge when sparse).
+
+    Raises:
+        TypeError: the observation space is not a Box.
+        ValueError: both or neither of ``bins``/``widths``; a bin count < 1 or a width <= 0;
+            an unbounded dimension without a bound; ``low >= high``; more than ``max_states``
+            cells (the message gives the count).
+
+    Example:
+        >>> env = Discretize(gym.make("MountainCar-v0"), widths=[0.1, 0.01])
+        >>> env.n_bins, env.observation_space
+        ((18, 14), Discrete(252))
+        >>> obs, _ = env.reset(seed=0)
+        >>> env.observation(np.array([0.6, 0.07], dtype=np.float32))  # the upper corner
+        251
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        bins: int | Sequence[int] | None = None,
+        widths: float | Sequence[float] | None = None,
+        low: Sequence[float | None] | None = None,
+        high: Sequence[float | None] | None = None,
+        max_states: int = 1_000_000,
+        sparse: bool = False,
+    ) -> None:
+        super().__init__(env)
+        space = env.observation_space
+        if not isinstance(space, gym.spaces.Box):
+            raise TypeError(f"Discretize needs a Box observation space, got {space}")
+        if (bins is None) == (widths is None):
+            raise ValueError("Discretize needs exactly one of bins= (bins per dimension) and widths= (bin widths)")
+        if max_states < 1:
+            raise ValueError(f"max_states must be at least 1, got {max_states}")
+        n_dims = int(np.prod(space.shape))
+        self.low = self._bounds(low, space.low.ravel(), n_dims, "low", space)
+        self.high = self._bounds(high, space.high.ravel(), n_dims, "high", space)
+        if np.any(self.low >= self.high):
+            i = int(np.flatnonzero(self.low >= self.high)[0])
+            raise ValueError(f"dimension {i}: low={self.low[i]:g} is not below high={self.high[i]:g}")
+        if bins is not None:
+            counts = self._per_dimension(bins, n_dims, "bins")
+            if any(int(c) != c or c < 1 for c in counts):
+                raise ValueError(f"bins must be positive integers, got {list(counts)}")
+            self.n_bins = tuple(int(c) for c in counts)
+            self.widths = (self.high - self.low) / np.array(self.n_bins)
+        else:
+            self.widths = np.array(self._per_dimension(widths, n_dims, "widths"), dtype=float)
+            if np.any(~np.isfinite(self.widths)) or np.any(self.widths <= 0):
+                raise ValueError(f"widths must be positive numbers, got {self.widths.tolist()}")
+            # ceil, forgiving float32 bounds that overshoot a whole number of widths by a hair
+            ratios = (self.high - self.low) / self.widths
+            self.n_bins = tuple(max(1, math.ceil(r * (1 - 1e-6))) for r in ratios.tolist())
+        self.n_cells = math.prod(self.n_bins)
+        self.sparse = bool(sparse)
+        self.max_states = int(max_states)
+        if not self.sparse and self.n_cells > self.max_states:
+            shape = " x ".join(str(n) for n in self.n_bins)
+            raise ValueError(
+                f"Discretize would create {self.n_cells:,} states ({shape} bins; {self.n_cells:.3g}), more than "
+                f"max_states={self.max_states:,}: a table that size does not fit in memory and almost no state "
+                "would be visited twice. Use wider or fewer bins, raise max_states, or pass sparse=True to number "
+                "only the visited bins (as a dictionary-based Q table does)."
+            )
+        self._ravel = len(space.shape) != 1
+        strides = [math.prod(self.n_bins[i + 1:]) for i in range(n_dims)]
+        # Per dimension, as Python scalars (no numpy call per step): (low, width, n_bins, stride)
+        self._dims = list(zip(self.low.tolist(), self.widths.tolist(), self.n_bins, strides))
+        self._visited: dict[int, int] = {}
+        self.observation_space = gym.spaces.Discrete(self.max_states if self.sparse else self.n_cells)
+
+    def cell(self, observation: np.ndarray) -> int:
+        """The row-major number of the grid cell holding ``observation`` (in ``0 .. n_cells - 1``)."""
+        values = np.ravel(observation).tolist() if self._ravel else observation.tolist()
+        index = 0
+        try:
+            for x, (low, width, n, stride) in zip(values, self._dims):
+                k = (x - low) / width
+                # Clip: below the grid -> first bin, at or above its top -> last bin
+                index += stride * (0 if k < 0 else n - 1 if k >= n else int(k))
+        except ValueError:
+            raise ValueError(f"Discretize got an observation with NaN: {observation!r}") from None
+        return index
+
+    def bin_of(self, observation: np.ndarray) -> tuple[int, ...]:
+        """The bin of each dimension, e.g. ``(position_bin, velocity_bin)``."""
+        return tuple(int(k) for k in np.unravel_index(self.cell(observation), self.n_bins))
+
+    def observation(self, observation: np.ndarray) -> int:
+        """The Discrete index of an observation (the cell, or its number in order of first visit when sparse)."""
+        index = self.cell(observation)
+        if not self.sparse:
+            return index
+        number = self._visited.get(index)
+        if number is None:
+            number = len(self._visited)
+            if number >= self.max_states:
+                raise RuntimeError(
+                    f"Discretize(sparse=True) has seen max_states={self.max_states:,} distinct bins; "
+                    "raise max_states or use wider bins"
+                )
+            self._visited[index] = number
+        return number
+
+    @property
+    def n_visited(self) -> int:
+        """How many distinct cells have been seen (sparse mode; 0 otherwise)."""
+        return len(self._visited)
+
+    @staticmethod
+    def _per_dimension(value, n_dims: int, name: str) -> list:
+        values = [value] * n_dims if np.ndim(value) == 0 else list(value)
+        if len(values) != n_dims:
+            raise ValueError(f"{name} has {len(values)} entries for a {n_dims}-dimensional observation")
+        return values
+
+    @staticmethod
+    def _bounds(given, space_bounds: np.ndarray, n_dims: int, name: str, space) -> np.ndarray:
+        """The grid's bounds: the given ones where not None, else the space's, which must be finite."""
+        given = [None] * n_dims if given is None else Discretize._per_dimension(given, n_dims, name)
+        bounds = np.array([float(b) if g is None else float(g) for g, b in zip(given, space_bounds.tolist())])
+        unbounded = np.flatnonzero(~np.isfinite(bounds)).tolist()
+        if unbounded:
+            example = [(-3.0 if name == "low" else 3.0) if i in unbounded else None for i in range(n_dims)]
+            raise ValueError(
+                f"dimension {unbounded[0]} of {space} is unbounded ({name}={bounds[unbounded[0]]}); give the "
+                f"grid's bounds for the unbounded dimensions, e.g. {name}={example} (None keeps the space's bound)"
+            )
+        return bounds
 
 
 # ---------------------------------------------------------------------------- MountainCar rewards of the seed
@@ -166,3 +338,65 @@ def mountain_car_reward(env: gym.Env, system: str) -> gym.Env:
         raise ValueError(f"unknown reward system {system!r}; choose one of {MOUNTAIN_CAR_REWARD_SYSTEMS}")
     wrapper = wrappers[system]
     return env if wrapper is None else wrapper(env)
+
+
+# ---------------------------------------------------------------------------- Blackjack observations -> model states
+class BlackjackObservation(gym.Wrapper):
+    """gymnasium's ``Blackjack-v1`` with the states of :func:`sutton.models.blackjack`: tuple observations become state indices.
+
+    The observation space becomes ``Discrete(211)`` and each observation ``(player_sum,
+    dealer_card, usable_ace)`` becomes :func:`sutton.models.blackjack_state` of it, so the
+    tabular algorithms run on the real env and their arrays line up with the exact model's.
+    The original tuple is kept in ``info["observation"]``.
+
+    * **Sums below 12.** gymnasium deals two cards and lets the agent act at any sum, but
+      the book's states start at 12: below that the player always hits, since a card cannot
+      bust the hand and only raises the sum. So ``reset`` hits for the player (action 1)
+      while the sum is below 12 and returns the first state with a sum of 12 or more;
+      ``info["auto_hits"]`` counts those hits. They earn reward 0, so every return is
+      unchanged, and the model's start distribution is built by the same rule.
+    * **Naturals.** A first observation ``(21, d, 1)`` with no hit before it is a dealt natural
+      (an ace and a ten-card are the only two cards with a soft 21) and maps to the model's
+      natural state ``blackjack_state(21, d, 1, natural=True)``; a (21, usable ace) reached by
+      hitting maps to the drawn-21 state. The two differ in value (a natural wins unless the
+      dealer also has one), so keeping them apart compares like with like.
+    * **Ends.** Every terminating step returns the terminal state 210 (a bust sum such as 25
+      is not a state of the model).
+
+    The model matches ``gym.make("Blackjack-v1", sab=True)`` (Sutton & Barto's rules); with
+    ``sab=False`` the mapping still holds but naturals pay as gymnasium's other rules say.
+
+    Example:
+        >>> env = BlackjackObservation(gym.make("Blackjack-v1", sab=True))
+        >>> s, info = env.reset(seed=3)
+        >>> env.observation_space, info["observation"][0] >= 12
+        (Discrete(211), True)
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        from gymnasium.envs.toy_text.blackjack import BlackjackEnv
+
+        from sutton.models import BLACKJACK_TERMINAL, blackjack_state
+
+        if not isinstance(env.unwrapped, BlackjackEnv):
+            raise TypeError(f"BlackjackObservation wraps gymnasium's Blackjack-v1, got {type(env.unwrapped).__name__}")
+        super().__init__(env)
+        self.observation_space = gym.spaces.Discrete(BLACKJACK_TERMINAL + 1)
+        self._state = blackjack_state
+        self._terminal = BLACKJACK_TERMINAL
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        hits = 0
+        while obs[0] < 12:  # the book's player always hits below 12; it cannot bust there
+            obs, reward, terminated, truncated, info = self.env.step(1)
+            hits += 1
+            if terminated or truncated or reward != 0:
+                raise RuntimeError(f"a hit below 12 ended the episode (obs {obs}); is the env really Blackjack-v1?")
+        natural = hits == 0 and obs[0] == 21 and bool(obs[2])
+        return self._state(int(obs[0]), int(obs[1]), int(obs[2]), natural), {**info, "observation": obs, "auto_hits": hits}
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        state = self._terminal if terminated else self._state(int(obs[0]), int(obs[1]), int(obs[2]))
+        return state, reward, terminated, truncated, {**info, "observation": obs}

@@ -1,0 +1,223 @@
+"""Figure 13.1 and Example 13.1: REINFORCE on the short corridor with switched actions.
+
+The book's setting: the short corridor (:func:`sutton.models.short_corridor`, reward -1 per
+step), its state-blind features ``x(s, right) = [1, 0]``, ``x(s, left) = [0, 1]``, gamma = 1,
+REINFORCE with alpha = 2^-12, 2^-13, 2^-14, 1000 episodes, total reward per episode averaged
+over 100 runs, against v*(s_0) = J(2 - sqrt 2) = -11.657.
+
+Values the book does not give, chosen here:
+
+* the initial theta = (-1.47, 1.47): pi(right) = 0.050, the epsilon-greedy-left policy of
+  Example 13.1 with epsilon = 0.1 (J = -82.1), which makes the curves start near -80 as the
+  book's do;
+* every episode is capped at 1000 steps (a time limit). Without a cap a run whose policy has
+  become almost deterministic never finishes its episode; no normal episode comes near the cap.
+
+What we found, and why the figure has two panels. Applied literally, the box updates theta
+after *every step*, so within one long early episode (a few hundred steps, returns of several
+hundred) the steps that went left keep raising pi(right) and each raise makes the next one
+larger. With alpha = 2^-12 about 6 runs in 100 run away to pi(right) ≈ 1 within their first
+ten episodes, after which episodes only end at the cap and the gradient (proportional to
+1 - pi(right)) is too small to recover. Panel (a) shows that, with the mean over the other
+runs dotted. Panel (b) holds theta fixed during each episode and applies the summed update at
+its end (the same expected step, :func:`sutton.pg.policy_gradient_estimate`): no run runs
+away and all three step sizes give the book's picture. (A well-known reproduction of this
+figure instead clips pi(right) to [0.05, 0.95].)
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from sutton.experiments import Experiment, progress, register
+from sutton.experiments._plotting import save
+from sutton.models import SHORT_CORRIDOR_OPTIMUM, short_corridor, short_corridor_value
+from sutton.pg import SoftmaxLinearPolicy, discounted_returns, generate_episode, reinforce, short_corridor_features
+
+ALPHAS = (2**-12, 2**-13, 2**-14)
+ALPHA_LABELS = ("2^-12", "2^-13", "2^-14")
+N_EPISODES = 1000
+RUNS_PER_SEED = 10  # 10 seeds (the default) x 10 runs = the book's 100 runs
+#: pi(right) = 1 / (1 + e^2.94) = 0.050: epsilon-greedy-left with epsilon = 0.1.
+THETA_0 = (-1.47, 1.47)
+MAX_EPISODE_STEPS = 1000
+GAMMA = 1.0
+VARIANTS = ("box", "per_episode")
+VARIANT_TITLES = {
+    "box": "(a) REINFORCE as in the box: theta updated after every step",
+    "per_episode": "(b) theta fixed during each episode, summed update at its end",
+}
+
+
+def _tex(label: str) -> str:
+    """ "2^-12" -> "2$^{-12}$" for matplotlib."""
+    base, exponent = label.split("^")
+    return f"{base}$^{{{exponent}}}$"
+
+
+def p_right(theta: np.ndarray) -> float:
+    """pi(right) of the short-corridor softmax policy: sigmoid(theta_right - theta_left)."""
+    return float(1.0 / (1.0 + np.exp(theta[1] - theta[0])))
+
+
+def reinforce_per_episode(env, policy, alpha: float, gamma: float, n_episodes: int, rng: np.random.Generator):
+    """REINFORCE with one update per episode: theta += alpha sum_t gamma^t G_t grad ln pi(A_t|S_t, theta_episode_start).
+
+    The box's updates, but all evaluated at the theta the episode was generated with (the
+    gradient estimate of :func:`sutton.pg.policy_gradient_estimate`, in one vectorised call).
+    """
+    returns, terminated = np.zeros(n_episodes), np.zeros(n_episodes, dtype=bool)
+    for k in range(n_episodes):
+        episode = generate_episode(env, policy, rng, seed=int(rng.integers(2**31)) if k == 0 else None)
+        G = discounted_returns(episode.rewards, gamma)
+        weights = G * gamma ** np.arange(len(G))
+        policy.theta += alpha * policy.weighted_grad_log_prob(np.array(episode.states), episode.actions, weights)
+        returns[k], terminated[k] = episode.rewards.sum(), episode.terminated
+    return returns, terminated
+
+
+def run(seed: int, quick: bool) -> dict:
+    n_runs = 1 if quick else RUNS_PER_SEED
+    n_episodes = 50 if quick else N_EPISODES
+    max_steps = 300 if quick else MAX_EPISODE_STEPS
+    env = short_corridor().to_env(max_episode_steps=max_steps)
+    data: dict = {}
+    jobs = [(v, i, r) for v in VARIANTS for i in range(len(ALPHAS)) for r in range(n_runs)]
+    for variant, i, r in progress(jobs, desc=f"seed {seed}"):
+        key = f"{variant} {ALPHA_LABELS[i]}"
+        entry = data.setdefault(key, {"sum": np.zeros(n_episodes), "sumsq": np.zeros(n_episodes), "n": 0,
+                                      "sum_kept": np.zeros(n_episodes), "n_kept": 0, "final_p": [],
+                                      "runaway": 0, "truncated_episodes": 0})
+        rng = np.random.default_rng([seed, i, r])
+        policy = SoftmaxLinearPolicy(short_corridor_features(), theta=THETA_0)
+        if variant == "box":
+            result = reinforce(env, policy, ALPHAS[i], GAMMA, n_episodes, seed=rng)
+            returns, terminated = result.episode_returns, result.episode_terminated
+        else:
+            returns, terminated = reinforce_per_episode(env, policy, ALPHAS[i], GAMMA, n_episodes, rng)
+        entry["sum"] += returns
+        entry["sumsq"] += returns**2
+        entry["n"] += 1
+        entry["final_p"].append(p_right(policy.theta))
+        entry["truncated_episodes"] += int((~terminated).sum())
+        if terminated.all():
+            entry["sum_kept"] += returns
+            entry["n_kept"] += 1
+        else:
+            entry["runaway"] += 1
+    return data
+
+
+def _pooled(runs: list[dict], key: str) -> dict:
+    n = sum(r[key]["n"] for r in runs)
+    total = sum(np.asarray(r[key]["sum"]) for r in runs)
+    total_sq = sum(np.asarray(r[key]["sumsq"]) for r in runs)
+    n_kept = sum(r[key]["n_kept"] for r in runs)
+    kept = sum(np.asarray(r[key]["sum_kept"]) for r in runs)
+    mean = total / n
+    se = np.sqrt(np.maximum(total_sq / n - mean**2, 0.0) / max(n - 1, 1))
+    return {
+        "n": n, "mean": mean, "se": se, "n_kept": n_kept, "mean_kept": kept / n_kept if n_kept else None,
+        "final_p": np.concatenate([r[key]["final_p"] for r in runs]),
+        "runaway": sum(r[key]["runaway"] for r in runs),
+        "truncated_episodes": sum(r[key]["truncated_episodes"] for r in runs),
+    }
+
+
+def summarize(runs: list[dict], quick: bool) -> dict:
+    p_star, J_star = SHORT_CORRIDOR_OPTIMUM
+    summary = {
+        "optimum": f"J(p*) = {J_star:.3f} at p* = 2 - sqrt(2) = {p_star:.4f} (book: v*(s0) ≈ -11.6, p ≈ 0.59)",
+        "initial policy": f"theta = {THETA_0}: pi(right) = {p_right(np.array(THETA_0)):.3f}, J = {short_corridor_value(p_right(np.array(THETA_0))):.1f}",
+    }
+    for key in runs[0]:
+        pooled = _pooled(runs, key)
+        mean = pooled["mean"]
+        last = slice(-100, None)
+        summary[key] = (
+            f"{pooled['n']} runs: mean return episodes 1-10 {mean[:10].mean():.1f}, "
+            f"episodes {len(mean) // 2 - 9}-{len(mean) // 2 + 10} {mean[len(mean) // 2 - 10:len(mean) // 2 + 10].mean():.1f}, "
+            f"last 100 {mean[last].mean():.2f}; final pi(right) {pooled['final_p'].mean():.3f} "
+            f"± {pooled['final_p'].std(ddof=1) if pooled['n'] > 1 else 0:.3f}; "
+            f"runaway runs {pooled['runaway']} ({pooled['truncated_episodes']} truncated episodes)"
+        )
+        if pooled["runaway"] and pooled["mean_kept"] is not None:
+            summary[key] += f"; last 100 without them {pooled['mean_kept'][last].mean():.2f}"
+    return summary
+
+
+def plot(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
+    colors = dict(zip(ALPHA_LABELS, ("tab:red", "tab:green", "tab:blue")))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    for ax, variant in zip(axes, VARIANTS):
+        for label in ALPHA_LABELS:
+            pooled = _pooled(runs, f"{variant} {label}")
+            x = np.arange(1, len(pooled["mean"]) + 1)
+            name = f"α = {_tex(label)}"
+            if pooled["runaway"]:
+                name += f" (all {pooled['n']} runs)"
+            ax.plot(x, pooled["mean"], color=colors[label], lw=1, label=name)
+            if pooled["runaway"] and pooled["mean_kept"] is not None:
+                ax.plot(x, pooled["mean_kept"], color=colors[label], lw=1, ls=":",
+                        label=f"  without its {pooled['runaway']} runaway runs")
+        ax.axhline(SHORT_CORRIDOR_OPTIMUM[1], color="gray", ls="--", lw=1)
+        ax.text(len(x) * 0.98, SHORT_CORRIDOR_OPTIMUM[1] + 1.5, "$v_*(s_0)$ = -11.6", ha="right", va="bottom",
+                fontsize=8, color="gray")
+        ax.set_ylim(-90, -10)
+        ax.set_xlabel("Episode")
+        ax.set_title(VARIANT_TITLES[variant], fontsize=9)
+        ax.legend(fontsize=8, loc="lower right")
+    n = _pooled(runs, f"box {ALPHA_LABELS[0]}")["n"]
+    axes[0].set_ylabel(f"Total reward on episode\n(averaged over {n} runs)")
+    fig.suptitle("Figure 13.1: REINFORCE on the short corridor (initial π(right) = 0.05)", fontsize=11)
+    fig.tight_layout()
+    files = [save(fig, out_dir / "figure_13_1.png")]
+
+    # Example 13.1: J(p), with where the learners ended.
+    fig, (ax, hist) = plt.subplots(1, 2, figsize=(10, 3.6), gridspec_kw={"width_ratios": [1.4, 1]})
+    p = np.linspace(0.01, 0.99, 981)
+    ax.plot(p, short_corridor_value(p), color="black", lw=1.2)
+    p_star, J_star = SHORT_CORRIDOR_OPTIMUM
+    ax.plot([p_star], [J_star], "o", color="tab:red")
+    ax.annotate(f"optimal stochastic policy\np* = {p_star:.3f}, J = {J_star:.2f}", (p_star, J_star),
+                xytext=(0.25, -30), fontsize=8, arrowprops=dict(arrowstyle="->", lw=0.8))
+    for q, name in ((0.05, "ε-greedy left"), (0.95, "ε-greedy right")):
+        ax.plot([q], [short_corridor_value(q)], "s", color="tab:blue")
+        ax.annotate(f"{name}\nJ = {short_corridor_value(q):.1f}", (q, short_corridor_value(q)), fontsize=8,
+                    xytext=(q + (0.06 if q < 0.5 else -0.3), short_corridor_value(q) - 12))
+    ax.set_ylim(-100, 0)
+    ax.set_xlabel("probability of right action, p")
+    ax.set_ylabel("J(p) = $v_\\pi(s_0)$")
+    ax.set_title("Example 13.1: value of the start state, J(p) = (2p - 4) / (p(1 - p))", fontsize=9)
+    bins = np.linspace(0, 1, 41)
+    for label in ALPHA_LABELS:
+        hist.hist(_pooled(runs, f"box {label}")["final_p"], bins=bins, histtype="step", color=colors[label],
+                  label=f"α = {_tex(label)}")
+    hist.axvline(p_star, color="gray", ls="--", lw=1)
+    hist.set_xlabel("π(right) after the last episode (box, panel a)")
+    hist.set_ylabel("runs")
+    hist.legend(fontsize=8)
+    hist.set_title("where REINFORCE ended", fontsize=9)
+    fig.tight_layout()
+    files.append(save(fig, out_dir / "example_13_1.png"))
+    return files
+
+
+register(Experiment(
+    name="book-13.1-short-corridor",
+    title="Figure 13.1: REINFORCE on the short corridor (alpha = 2^-12, 2^-13, 2^-14) and J(p) of Example 13.1",
+    chapter=13,
+    run=run,
+    summarize=summarize,
+    plot=plot,
+    default_seeds=10,
+    description=(
+        "REINFORCE (gamma = 1) on the short corridor with switched actions, from pi(right) = 0.05, "
+        f"{N_EPISODES} episodes, {RUNS_PER_SEED} runs per seed (10 seeds = the book's 100 runs), each step size; "
+        "once as the box updates (after every step) and once with theta fixed during each episode. "
+        "Also plots J(p) with its maximum at p = 2 - sqrt(2)."
+    ),
+))

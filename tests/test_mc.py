@@ -1,0 +1,631 @@
+"""Chapter 5 (Monte Carlo methods): the algorithms against exact answers, and the exact Blackjack model.
+
+Exact answers come from outside the code under test: linear solves of the Bellman equation
+for v_pi (and of its second-moment analogue for the spread of the returns), value iteration for
+v* and for the best epsilon-soft policy, gymnasium's own Blackjack rules, and the book's
+Figure 5.2. Statistical tests use fixed seeds; their tolerances are z standard errors, with z
+chosen (Bonferroni) so that a correct implementation fails with probability about 1e-4 per
+example. Run against your own module with ``pytest tests/test_mc.py --impl my_mc.py`` (see
+``python -m sutton exercise mc``).
+"""
+
+from __future__ import annotations
+
+import math
+from statistics import NormalDist
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from strategies import acyclic_mdps, mdps
+from sutton.dp import q_from_v, value_iteration
+from sutton.mdp import TabularMDP
+from sutton.models import (
+    BLACKJACK_TERMINAL,
+    blackjack,
+    blackjack_dealer_outcomes,
+    blackjack_grid,
+    blackjack_hit,
+    blackjack_state,
+    gamblers_problem,
+    gridworld,
+    random_mdp,
+)
+from sutton.policies import epsilon_greedy_policy, greedy_policy
+from sutton.wrappers import BlackjackObservation
+
+STICK, HIT = 0, 1
+
+
+# ---------------------------------------------------------------- exact references
+def exact_value(mdp, pi, gamma):
+    """v_pi by a linear solve: (I - gamma P_pi) v = r_pi."""
+    P_pi = np.einsum("sa,sat->st", pi, mdp.P)
+    r_pi = np.einsum("sa,sa->s", pi, mdp.R)
+    return np.linalg.solve(np.eye(mdp.n_states) - gamma * P_pi, r_pi)
+
+
+def return_spread(mdp, pi, gamma):
+    """Exact means and standard deviations of the return G, from each state and from each pair, under pi.
+
+    The second moment M = E[G^2] obeys a Bellman equation of its own: from (s, a), an outcome
+    (p, s', r, done) contributes p (r^2 + 2 gamma r v(s') + gamma^2 M(s')), the last two terms
+    only when the episode goes on. Returns ``(v, sd_state, q, sd_pair)``.
+    """
+    v = exact_value(mdp, pi, gamma)
+    n_s, n_a = mdp.n_states, mdp.n_actions
+    first = np.zeros((n_s, n_a))  # E[R^2 + 2 gamma R v(S')] per pair
+    q = np.zeros((n_s, n_a))
+    for s, actions in enumerate(mdp.transitions):
+        for a, outcomes in enumerate(actions):
+            for p, s2, r, done in outcomes:
+                first[s, a] += p * (r * r + (0.0 if done else 2 * gamma * r * v[s2]))
+                q[s, a] += p * (r + (0.0 if done else gamma * v[s2]))
+    P_pi = np.einsum("sa,sat->st", pi, mdp.P)
+    M = np.linalg.solve(np.eye(n_s) - gamma**2 * P_pi, np.einsum("sa,sa->s", pi, first))
+    M_pair = first + gamma**2 * np.einsum("sat,t->sa", mdp.P, M)
+    sd = np.sqrt(np.maximum(M - v**2, 0.0))
+    sd_pair = np.sqrt(np.maximum(M_pair - q**2, 0.0))
+    return v, sd, q, sd_pair
+
+
+def discounted_horizon(mdp, pi, gamma):
+    """h(s) = E[sum_t gamma^t] from s under pi: the most a per-step loss can add up to (performance difference)."""
+    P_pi = np.einsum("sa,sat->st", pi, mdp.P)
+    return np.linalg.solve(np.eye(mdp.n_states) - gamma * P_pi, np.ones(mdp.n_states))
+
+
+def epsilon_soft_model(mdp, epsilon):
+    """The MDP whose action a is a with probability 1 - epsilon + epsilon/k, any other with epsilon/k (§5.4).
+
+    Its optimal value is the best value any epsilon-soft policy reaches in ``mdp``.
+    """
+    transitions = []
+    for actions in mdp.transitions:
+        k = len(actions)
+        transitions.append([
+            [(((1 - epsilon) * (a == b) + epsilon / k) * p, s2, r, d) for b in range(k) for p, s2, r, d in actions[b]]
+            for a in range(k)
+        ])
+    return TabularMDP(transitions, initial=mdp.initial)
+
+
+def z_for(comparisons: int, alpha: float = 1e-4) -> float:
+    """Two-sided normal quantile so that ``comparisons`` tests together fail with probability <= alpha."""
+    return NormalDist().inv_cdf(1 - alpha / (2 * comparisons))
+
+
+def chi2_quantile(df: int, alpha: float = 1e-4) -> float:
+    """Upper alpha quantile of chi-square(df), by the Wilson-Hilferty cube-root normal approximation."""
+    z = NormalDist().inv_cdf(1 - alpha)
+    return df * (1 - 2 / (9 * df) + z * math.sqrt(2 / (9 * df))) ** 3
+
+
+def stick_on_20(mdp):
+    """Example 5.1's policy: stick on 20 or 21 (naturals too), hit otherwise."""
+    pi = np.zeros((mdp.n_states, 2))
+    for s, label in enumerate(mdp.labels):
+        pi[s, STICK if s == BLACKJACK_TERMINAL or label[0] >= 20 else HIT] = 1.0
+    return pi
+
+
+@st.composite
+def random_policies(draw, mdp):
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    return rng.dirichlet(np.ones(mdp.n_actions), size=mdp.n_states)
+
+
+# ---------------------------------------------------------------- §5.1 prediction
+@given(mdps(episodic=True, max_states=5), st.sampled_from([0.0, 0.5, 0.9, 1.0]), st.data())
+def test_first_visit_prediction_error_shrinks_like_one_over_sqrt_episodes(impl, mdp, gamma, data):
+    """The first-visit returns from s are independent draws of G given S = s, so V(s) is their mean.
+
+    Its error is then about sd(s) / sqrt(N(s)): we check |V - v_pi| <= z sd / sqrt(N) at 250,
+    1,000 and 4,000 episodes (N at a checkpoint taken as the final count scaled by the episode
+    fraction), so an estimate that stalls or shrinks more slowly fails at the later points.
+    """
+    pi = data.draw(random_policies(mdp))
+    checkpoints = (250, 1000, 4000)
+    result = impl.first_visit_mc_prediction(mdp.to_env(), pi, gamma=gamma, n_episodes=4000, seed=1, checkpoints=checkpoints)
+    v, sd, _, _ = return_spread(mdp, pi, gamma)
+    z = z_for(mdp.n_states * len(checkpoints))
+    assert result.history.shape == (len(checkpoints), mdp.n_states)
+    for k, V in zip(checkpoints, result.history):
+        N = result.visits * k / checkpoints[-1]
+        seen = N >= 30
+        bound = z * sd[seen] / np.sqrt(N[seen]) + 1e-9
+        assert np.all(np.abs(V[seen] - v[seen]) <= bound), (k, V[seen] - v[seen], bound)
+    np.testing.assert_array_equal(result.history[-1], result.V)
+
+
+@given(acyclic_mdps(), st.sampled_from([0.5, 1.0]), st.data())
+def test_first_and_every_visit_agree_when_no_state_repeats(impl, mdp, gamma, data):
+    """If a state occurs at most once per episode, its first visit is its only visit: the two methods coincide."""
+    pi = data.draw(random_policies(mdp))
+    first = impl.first_visit_mc_prediction(mdp.to_env(), pi, gamma=gamma, n_episodes=300, seed=2)
+    every = impl.first_visit_mc_prediction(mdp.to_env(), pi, gamma=gamma, n_episodes=300, seed=2, every_visit=True)
+    np.testing.assert_allclose(every.V, first.V, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(every.visits, first.visits)
+    assert every.visits.sum() == first.episode_lengths.sum()
+
+
+def test_first_and_every_visit_agree_on_blackjack(impl):
+    """In Blackjack the player's sum only grows (or a usable ace turns hard), so no state repeats."""
+    mdp = blackjack()
+    first = impl.first_visit_mc_prediction(mdp.to_env(), stick_on_20(mdp), n_episodes=3000, seed=3)
+    every = impl.first_visit_mc_prediction(mdp.to_env(), stick_on_20(mdp), n_episodes=3000, seed=3, every_visit=True)
+    np.testing.assert_allclose(every.V, first.V, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(every.visits, first.visits)
+
+
+@given(mdps(episodic=True, max_states=4), st.data())
+def test_visit_counts_count_the_returns_averaged(impl, mdp, data):
+    """Every-visit MC averages one return per step; first-visit at most one per state and episode."""
+    pi = data.draw(random_policies(mdp))
+    every = impl.first_visit_mc_prediction(mdp.to_env(), pi, gamma=0.9, n_episodes=200, seed=4, every_visit=True)
+    first = impl.first_visit_mc_prediction(mdp.to_env(), pi, gamma=0.9, n_episodes=200, seed=4)
+    assert every.visits.sum() == every.episode_lengths.sum()
+    np.testing.assert_array_equal(every.episode_lengths, first.episode_lengths)  # same seed, same episodes
+    assert np.all(first.visits <= every.visits) and np.all(first.visits <= 200)
+    assert len(first.episode_returns) == len(first.episode_lengths) == 200
+
+
+def test_prediction_on_blackjack_matches_the_exact_value(impl):
+    """Figure 5.1 in small: on the model's env and on gymnasium's Blackjack-v1, V is within z SE of v_pi.
+
+    The exact v_pi and the spread of the returns come from the model; the real env must give the
+    same values because it has the same dynamics (the wrapper maps its observations to states).
+    """
+    mdp = blackjack()
+    pi = stick_on_20(mdp)
+    v, sd, _, _ = return_spread(mdp, pi, 1.0)
+    envs = [(mdp.to_env(), 40_000, 150), (BlackjackObservation(gym.make("Blackjack-v1", sab=True)), 4_000, 60)]
+    z = z_for(2 * 210)
+    for env, n, enough in envs:
+        result = impl.first_visit_mc_prediction(env, pi, gamma=1.0, n_episodes=n, seed=5)
+        seen = result.visits >= 30
+        error = np.abs(result.V - v)[seen]
+        assert np.all(error <= z * sd[seen] / np.sqrt(result.visits[seen]) + 1e-9), type(env.unwrapped).__name__
+        assert seen.sum() >= enough  # states with 30 returns or more: enough for the normal approximation
+
+
+# ---------------------------------------------------------------- §5.3 MC ES and §5.4 on-policy control
+def _near_tie_check(mdp, gamma, Q_learned, visits, q_star, pi_star, scale=1.0):
+    """Every action the learned policy picks that is not optimal must be within 5 SE of the best one.
+
+    SE of the difference of two estimates is sqrt(sd_a^2 / N_a + sd_b^2 / N_b), with the exact
+    spreads of the returns under the optimal policy. Returns the largest allowed per-state loss.
+    """
+    _, _, _, sd = return_spread(mdp, pi_star, gamma)
+    allowed = 0.0
+    for s in range(mdp.n_states):
+        if mdp.terminal[s] or mdp.action_mask[s].sum() < 2:
+            continue
+        a = int(np.argmax(np.where(mdp.action_mask[s], Q_learned[s], -np.inf)))
+        best = int(np.argmax(np.where(mdp.action_mask[s], q_star[s], -np.inf)))
+        gap = (q_star[s, best] - q_star[s, a]) / scale
+        se = math.sqrt(sd[s, a] ** 2 / max(visits[s, a], 1) + sd[s, best] ** 2 / max(visits[s, best], 1))
+        assert gap <= 5 * se + 1e-9, f"state {s}: picks {a}, {gap:.4f} worse than {best} (5 SE = {5 * se:.4f})"
+        allowed = max(allowed, scale * (5 * se + 1e-9))
+    return allowed
+
+
+@given(mdps(episodic=True, max_states=4, max_actions=3), st.sampled_from([0.5, 0.9, 1.0]))
+def test_mc_exploring_starts_reaches_a_near_optimal_policy(impl, mdp, gamma):
+    """MC ES ends with a greedy policy that errs only at near-ties, so its exact value is close to v*.
+
+    A state may pick a worse action only if its q* gap is within 5 standard errors of the two
+    estimates; then, by the performance-difference identity, v* - v_pi is at most the discounted
+    horizon times that allowance.
+    """
+    result = impl.mc_exploring_starts(mdp.to_env(), gamma=gamma, n_episodes=6000, seed=6)
+    optimum = value_iteration(mdp, gamma, theta=1e-12)
+    q_star = q_from_v(mdp, optimum.V, gamma)
+    allowed = _near_tie_check(mdp, gamma, result.Q, result.visits, q_star, optimum.policy)
+    loss = optimum.V - exact_value(mdp, result.policy, gamma)
+    assert np.all(loss <= discounted_horizon(mdp, result.policy, gamma) * allowed + 1e-9)
+    assert np.all((result.policy == 0) | (result.policy == 1)) and np.allclose(result.policy.sum(axis=1), 1)
+
+
+@given(mdps(episodic=True, max_states=4, max_actions=3), st.sampled_from([0.5, 0.9, 1.0]), st.sampled_from([0.1, 0.3]))
+def test_on_policy_control_reaches_the_best_epsilon_soft_policy(impl, mdp, gamma, epsilon):
+    """§5.4: on-policy MC control improves within epsilon-soft policies, and their best is the optimum of the epsilon-soft model.
+
+    The learned policy must be epsilon-greedy, err only at near-ties of that model's q (5 SE,
+    as for MC ES; q gaps of the original actions are those of the model divided by
+    1 - epsilon), and its exact value must be within the horizon times that allowance of the best.
+    """
+    result = impl.on_policy_mc_control(mdp.to_env(), epsilon=epsilon, gamma=gamma, n_episodes=6000, seed=7)
+    soft = epsilon_soft_model(mdp, epsilon)
+    best = value_iteration(soft, gamma, theta=1e-12)
+    q_soft = q_from_v(soft, best.V, gamma)
+    k = mdp.action_mask.sum(axis=1, keepdims=True)
+    assert np.all(result.policy >= epsilon / k - 1e-12) and np.allclose(result.policy.sum(axis=1), 1)
+    np.testing.assert_allclose(result.policy, epsilon_greedy_policy(result.Q, epsilon, mdp.action_mask), atol=1e-12)
+    pi_best = epsilon_greedy_policy(q_soft, epsilon, mdp.action_mask)
+    allowed = _near_tie_check(mdp, gamma, result.Q, result.visits, q_soft, pi_best, scale=1 - epsilon)
+    learned = greedy_policy(result.Q, mdp.action_mask)
+    loss = best.V - exact_value(soft, learned, gamma)
+    assert np.all(loss <= discounted_horizon(soft, learned, gamma) * allowed + 1e-9)
+
+
+def test_mc_exploring_starts_finds_the_books_blackjack_policy_up_to_near_ties(impl):
+    """Figure 5.2: MC ES from "stick on 20 or 21" agrees with value iteration except at near-ties.
+
+    Returns lie in [-1, 1] (sd <= 1), so the two estimates of a state differ by noise of SE at most
+    sqrt(1/N_stick + 1/N_hit); a disagreement is allowed only where the exact gap is within 5 SE.
+    """
+    mdp = blackjack()
+    result = impl.mc_exploring_starts(mdp.to_env(), gamma=1.0, n_episodes=100_000, seed=8, pi=stick_on_20(mdp))
+    optimum = value_iteration(mdp, 1.0, theta=1e-12)
+    q_star = q_from_v(mdp, optimum.V, 1.0)
+    chosen, best = result.policy.argmax(axis=1)[:210], optimum.policy.argmax(axis=1)[:210]
+    for s in np.flatnonzero(chosen != best):
+        gap = abs(q_star[s, 0] - q_star[s, 1])
+        se = math.sqrt(1 / result.visits[s, 0] + 1 / result.visits[s, 1])
+        assert gap <= 5 * se, f"{mdp.labels[s]}: gap {gap:.4f} > 5 SE {5 * se:.4f}"
+    assert (chosen != best).sum() <= 20
+
+
+def test_on_policy_control_runs_on_gymnasium_frozen_lake(impl):
+    """Any Discrete env works: on gymnasium's own FrozenLake-v1 (with its 100-step TimeLimit) the agent learns to reach the goal."""
+    result = impl.on_policy_mc_control(gym.make("FrozenLake-v1"), epsilon=0.3, gamma=0.99, n_episodes=3000, seed=9)
+    assert result.Q.shape == (16, 4) and result.episode_lengths.max() <= 100
+    assert result.episode_returns[-1000:].mean() > result.episode_returns[:300].mean()
+
+
+# ---------------------------------------------------------------- truncation, termination, time limits
+def _loop_mdp():
+    """One state that earns 1 and never ends: v = 1 / (1 - gamma)."""
+    return TabularMDP([[[(1.0, 0, 1.0, False)]]], name="loop")
+
+
+def _one_step_mdp():
+    """One state that earns 1 and ends the episode, its terminating outcome naming the same state: v = 1."""
+    return TabularMDP([[[(1.0, 0, 1.0, True)]]], name="one step")
+
+
+def test_termination_does_not_bootstrap(impl):
+    """A terminated episode's return is complete: G = 1 even though the final observation is a state with V = 1."""
+    env = _one_step_mdp().to_env()
+    assert impl.first_visit_mc_prediction(env, np.ones((1, 1)), gamma=0.5, n_episodes=50, seed=0).V[0] == 1.0
+    assert impl.mc_exploring_starts(env, gamma=0.5, n_episodes=50, seed=0).Q[0, 0] == 1.0
+    assert impl.on_policy_mc_control(env, epsilon=0.1, gamma=0.5, n_episodes=50, seed=0).Q[0, 0] == 1.0
+
+
+@pytest.mark.parametrize("limit", ["env", "TimeLimit", "argument"])
+def test_truncated_episodes_bootstrap_from_the_current_estimate(impl, limit):
+    """Cut after 2 steps, an episode of the endless loop returns 1 + gamma + gamma^2 V(S_2).
+
+    Completing truncated returns with the estimate converges to the true 1 / (1 - gamma) = 2; using
+    them as if complete would converge to 1 + gamma = 1.5. The limit may come from the env, from a
+    gymnasium TimeLimit, or from the max_episode_steps argument, and all must be honoured.
+    """
+    mdp = _loop_mdp()
+    env = {"env": mdp.to_env(max_episode_steps=2), "TimeLimit": gym.wrappers.TimeLimit(mdp.to_env(), 2),
+           "argument": mdp.to_env()}[limit]
+    extra = {"max_episode_steps": 2} if limit == "argument" else {}
+    prediction = impl.first_visit_mc_prediction(env, np.ones((1, 1)), gamma=0.5, n_episodes=2000, seed=0, **extra)
+    es = impl.mc_exploring_starts(env, gamma=0.5, n_episodes=2000, seed=0, **extra)
+    on_policy = impl.on_policy_mc_control(env, epsilon=0.1, gamma=0.5, n_episodes=2000, seed=0, **extra)
+    for result, value in ((prediction, prediction.V[0]), (es, es.Q[0, 0]), (on_policy, on_policy.Q[0, 0])):
+        assert np.all(result.episode_lengths == 2)
+        assert abs(value - 2.0) < 0.02
+
+
+def test_a_wrapper_that_must_run_is_called_and_its_time_limit_honoured(impl):
+    """A wrapper outside the TimeLimit (here RecordEpisodeStatistics) is not skipped, and the limit inside still cuts episodes."""
+    env = gym.wrappers.RecordEpisodeStatistics(gym.wrappers.TimeLimit(_loop_mdp().to_env(), 3))
+    result = impl.first_visit_mc_prediction(env, np.ones((1, 1)), gamma=0.5, n_episodes=20, seed=0)
+    assert np.all(result.episode_lengths == 3)
+    assert len(env.length_queue) >= 19  # the wrapper saw the episodes
+
+
+def test_an_episode_that_never_ends_raises_instead_of_hanging(impl):
+    """With no time limit, a policy that never reaches a terminal state must give an error, not hang."""
+    mdp = gridworld()
+    up = np.eye(4)[np.zeros(16, dtype=int)]  # "up" forever in the top row
+    with pytest.raises(ValueError, match="terminat"):
+        impl.first_visit_mc_prediction(mdp.to_env(), up, gamma=1.0, n_episodes=100, seed=0)
+
+
+# ---------------------------------------------------------------- determinism
+@pytest.mark.parametrize("algorithm", ["first_visit_mc_prediction", "mc_exploring_starts", "on_policy_mc_control"])
+def test_same_seed_gives_identical_results(impl, algorithm):
+    """All randomness flows from the one seed: the same seed twice gives bit-identical results, another seed others."""
+    mdp = random_mdp(5, 3, seed=11)
+
+    def go(seed):
+        if algorithm == "first_visit_mc_prediction":
+            return impl.first_visit_mc_prediction(mdp.to_env(), mdp.uniform_policy(), gamma=0.9, n_episodes=300, seed=seed)
+        if algorithm == "mc_exploring_starts":
+            return impl.mc_exploring_starts(mdp.to_env(), gamma=0.9, n_episodes=300, seed=seed)
+        return impl.on_policy_mc_control(mdp.to_env(), epsilon=0.2, gamma=0.9, n_episodes=300, seed=seed)
+
+    a, b, c = go(12), go(12), go(13)
+    for field in ("V" if algorithm == "first_visit_mc_prediction" else "Q", "visits", "episode_returns", "episode_lengths"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    assert not np.array_equal(a.episode_returns, c.episode_returns)
+
+
+def test_same_seed_is_identical_on_gymnasium_blackjack(impl):
+    """The real env is seeded through its first reset, from the function's own generator."""
+    mdp = blackjack()
+    runs = [impl.first_visit_mc_prediction(BlackjackObservation(gym.make("Blackjack-v1", sab=True)), stick_on_20(mdp),
+                                           n_episodes=300, seed=14) for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].V, runs[1].V)
+    np.testing.assert_array_equal(runs[0].episode_returns, runs[1].episode_returns)
+
+
+# ---------------------------------------------------------------- errors
+class _DiscreteObsBoxAction(gym.Env):
+    observation_space = gym.spaces.Discrete(3)
+    action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,))
+
+
+@pytest.mark.parametrize("algorithm", ["first_visit_mc_prediction", "mc_exploring_starts", "on_policy_mc_control"])
+@pytest.mark.parametrize("make, match", [
+    (lambda: gym.make("CartPole-v1"), "Discrete observation"),
+    (lambda: gym.make("Blackjack-v1", sab=True), "Discrete observation"),
+    (_DiscreteObsBoxAction, "Discrete action"),
+])
+def test_wrong_spaces_raise_a_type_error_naming_the_space(impl, algorithm, make, match):
+    """Tabular methods need Discrete spaces; the error says which space is wrong."""
+    kwargs = {"pi": np.full((3, 2), 0.5)} if algorithm == "first_visit_mc_prediction" else {}
+    with pytest.raises(TypeError, match=match):
+        getattr(impl, algorithm)(make(), n_episodes=1, **kwargs)
+
+
+def test_the_space_error_says_which_wrapper_fixes_it():
+    """sutton's own message points to the wrapper that makes the env tabular (not part of the exercise)."""
+    import sutton.mc
+
+    with pytest.raises(TypeError, match="Discretize.*BlackjackObservation"):
+        sutton.mc.on_policy_mc_control(gym.make("Blackjack-v1", sab=True), n_episodes=1)
+
+
+def test_exploring_starts_refuse_an_env_that_cannot_start_anywhere(impl):
+    """MC ES needs reset(options={"state": s}); gymnasium's FrozenLake cannot, so the error points to on-policy control."""
+    with pytest.raises(TypeError, match="on_policy_mc_control"):
+        impl.mc_exploring_starts(gym.make("FrozenLake-v1"), n_episodes=1)
+
+
+@pytest.mark.parametrize("algorithm, kwargs, match", [
+    ("first_visit_mc_prediction", {"gamma": 1.5}, "gamma"),
+    ("first_visit_mc_prediction", {"gamma": -0.1}, "gamma"),
+    ("first_visit_mc_prediction", {"n_episodes": 0}, "n_episodes"),
+    ("first_visit_mc_prediction", {"pi": np.full((16, 3), 1 / 3)}, "shape"),
+    ("first_visit_mc_prediction", {"pi": np.full((16, 4), 0.3)}, "sum"),
+    ("first_visit_mc_prediction", {"pi": np.full((16, 4), np.nan)}, "NaN"),
+    ("first_visit_mc_prediction", {"max_episode_steps": 0}, "max_episode_steps"),
+    ("first_visit_mc_prediction", {"checkpoints": (5, 2)}, "checkpoints"),
+    ("first_visit_mc_prediction", {"checkpoints": (20,)}, "checkpoints"),
+    ("mc_exploring_starts", {"gamma": 2.0}, "gamma"),
+    ("mc_exploring_starts", {"pi": np.full((16, 4), 0.25)}, "deterministic"),
+    ("mc_exploring_starts", {"n_episodes": -3}, "n_episodes"),
+    ("on_policy_mc_control", {"epsilon": 1.5}, "epsilon"),
+    ("on_policy_mc_control", {"epsilon": -0.1}, "epsilon"),
+    ("on_policy_mc_control", {"epsilon": lambda episode: 2.0}, "epsilon"),
+    ("on_policy_mc_control", {"gamma": float("nan")}, "gamma"),
+])
+def test_bad_arguments_raise_a_value_error_naming_the_argument(impl, algorithm, kwargs, match):
+    """Bad input must give a clear error, never a wrong answer."""
+    env = gridworld().to_env(max_episode_steps=20)
+    base = {"pi": gridworld().uniform_policy()} if algorithm == "first_visit_mc_prediction" else {}
+    with pytest.raises(ValueError, match=match):
+        getattr(impl, algorithm)(env, **{**base, "n_episodes": 10, **kwargs})
+
+
+def test_a_policy_on_a_missing_action_is_refused(impl):
+    """In the gambler's problem, capital 1 allows only a stake of 1; a policy staking more there is an error."""
+    mdp = gamblers_problem(goal=4)
+    pi = mdp.uniform_policy()
+    pi[1] = [0.5, 0.5]
+    with pytest.raises(ValueError, match="action"):
+        impl.first_visit_mc_prediction(mdp.to_env(), pi, n_episodes=5)
+
+
+# ---------------------------------------------------------------- the Blackjack model (Example 5.1)
+@pytest.mark.parametrize("hand, card, after", [
+    ((12, False), 10, (22, False)),   # hard 12 busts on a ten
+    ((12, False), 1, (13, False)),    # an ace on a hard 12 counts 1
+    ((21, False), 1, (22, False)),    # hard 21 busts on anything, even an ace
+    ((12, True), 1, (13, True)),      # soft 12 (two aces) plus a second... third ace: soft 13
+    ((12, True), 10, (12, False)),    # soft 12 plus ten: the ace drops to 1, hard 12
+    ((20, True), 1, (21, True)),      # soft 20 plus ace: soft 21
+    ((20, True), 2, (12, False)),     # soft 20 plus 2: hard 12, never a bust
+    ((21, True), 10, (21, False)),    # soft 21 plus ten: hard 21
+    ((16, True), 5, (21, True)),      # soft 16 plus 5 keeps the ace at 11
+    ((16, True), 6, (12, False)),     # ... plus 6 would be 22: the ace counts 1
+    ((10, False), 1, (21, True)),     # below 12 an ace counts 11
+    ((11, False), 1, (12, False)),    # hard 11 plus ace: 11 would bust, so 12 hard
+    ((0, False), 1, (11, True)),      # the first card of a hand
+])
+def test_blackjack_card_arithmetic_case_by_case(hand, card, after):
+    """The card rules of Example 5.1 (an ace counts 11 when that does not bust the hand), case by case."""
+    assert blackjack_hit(*hand, card) == after
+
+
+def _dealer_by_enumeration(showing: int) -> dict:
+    """The dealer's final-hand distribution by enumerating card sequences with gymnasium's own rule functions."""
+    from gymnasium.envs.toy_text.blackjack import is_bust, is_natural, sum_hand
+
+    probability = {c: (4 if c == 10 else 1) / 13 for c in range(1, 11)}
+    result: dict = {}
+
+    def play(hand, p):
+        if sum_hand(hand) < 17:
+            for c, q in probability.items():
+                play(hand + [c], p * q)
+            return
+        key = "natural" if is_natural(hand) else ("bust" if is_bust(hand) else sum_hand(hand))
+        result[key] = result.get(key, 0.0) + p
+
+    for hidden, p in probability.items():
+        play([showing, hidden], p)
+    return result
+
+
+@pytest.mark.parametrize("showing", range(1, 11))
+def test_blackjack_dealer_matches_gymnasium_rules_enumerated(showing):
+    """Every dealer sequence played out with gymnasium's sum_hand (soft 17 sticks, second aces count 1) gives our distribution."""
+    ours, theirs = blackjack_dealer_outcomes(showing), _dealer_by_enumeration(showing)
+    for key in set(ours) | set(theirs):
+        assert ours.get(key, 0.0) == pytest.approx(theirs.get(key, 0.0), abs=1e-12), key
+    assert sum(ours.values()) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_blackjack_model_transitions_case_by_case():
+    """Hand-computed transitions of the model: hits, a natural's stick, and sums that sticking cannot tell apart."""
+    mdp = blackjack()
+
+    def outcomes(label, action, natural=False):
+        result = {}
+        for p, s2, r, done in mdp.transitions[blackjack_state(*label, natural=natural)][action]:
+            key = ("end", r) if done else mdp.labels[s2]
+            result[key] = result.get(key, 0.0) + p
+        return result
+
+    assert outcomes((12, 5, 0), HIT)[("end", -1.0)] == pytest.approx(4 / 13)  # a ten busts a hard 12
+    assert outcomes((12, 5, 0), HIT)[(13, 5, 0)] == pytest.approx(1 / 13)  # an ace counts 1
+    assert outcomes((21, 5, 0), HIT) == pytest.approx({("end", -1.0): 1.0})
+    soft_12 = outcomes((12, 3, 1), HIT)
+    assert soft_12[(13, 3, 1)] == pytest.approx(1 / 13) and soft_12[(12, 3, 0)] == pytest.approx(4 / 13)
+    assert ("end", -1.0) not in outcomes((21, 3, 1), HIT)  # a usable ace never busts on one card
+    assert outcomes((21, 3, 1), HIT, natural=True) == pytest.approx(outcomes((21, 3, 1), HIT))
+    # A natural wins unless the dealer has one too: 4/13 with an ace showing, 1/13 with a ten, never otherwise.
+    assert outcomes((21, 1, 1), STICK, natural=True) == pytest.approx({("end", 1.0): 9 / 13, ("end", 0.0): 4 / 13})
+    assert outcomes((21, 10, 1), STICK, natural=True) == pytest.approx({("end", 1.0): 12 / 13, ("end", 0.0): 1 / 13})
+    assert outcomes((21, 6, 1), STICK, natural=True) == pytest.approx({("end", 1.0): 1.0})
+    # A drawn 21 only draws against any dealer 21, natural or not.
+    dealer_10 = blackjack_dealer_outcomes(10)
+    assert outcomes((21, 10, 0), STICK)[("end", 0.0)] == pytest.approx(dealer_10["natural"] + dealer_10[21])
+    # The dealer ends on 17 or more, so sticking on 12..16 wins only on a dealer bust: all the same.
+    for player_sum in range(13, 17):
+        assert outcomes((player_sum, 7, 0), STICK) == pytest.approx(outcomes((12, 7, 0), STICK))
+    assert outcomes((12, 7, 0), STICK)[("end", 1.0)] == pytest.approx(blackjack_dealer_outcomes(7)["bust"])
+
+
+def test_blackjack_start_distribution_by_hand():
+    """Two-card facts: a natural has probability 2 (1/13)(4/13), two aces (soft 12) 1/169, a dealer ten 4/13."""
+    mdp = blackjack()
+    assert mdp.initial.sum() == pytest.approx(1.0)
+    assert mdp.initial[200:210].sum() == pytest.approx(8 / 169)
+    assert blackjack_grid(mdp.initial)[1, 0].sum() == pytest.approx(1 / 169)  # soft 12 only from A, A
+    assert mdp.initial[blackjack_state(21, 10, True, natural=True)] == pytest.approx(8 / 169 * 4 / 13)
+    assert blackjack_grid(mdp.initial)[:, :, 9].sum() + mdp.initial[209] == pytest.approx(4 / 13)
+    assert mdp.initial[BLACKJACK_TERMINAL] == 0 and mdp.terminal[BLACKJACK_TERMINAL]
+
+
+def test_blackjack_optimal_policy_is_the_books_figure_5_2():
+    """Value iteration on the model gives Figure 5.2's policy, notch at (18, usable ace, dealer ace) included.
+
+    Usable ace: stick on 19 or more, and on 18 against 2-8. No usable ace: stick on 17 or more,
+    on 13-16 against 2-6, and on 12 against 4-6.
+    """
+    mdp = blackjack()
+    policy = blackjack_grid(value_iteration(mdp, 1.0, theta=1e-12).policy.argmax(axis=1))
+    book = np.ones((2, 10, 10), dtype=int)  # [usable, sum - 12, dealer - 1], 1 = hit
+    book[1, 7:] = STICK
+    book[1, 6, 1:8] = STICK
+    book[0, 5:] = STICK
+    book[0, 1:5, 1:6] = STICK
+    book[0, 0, 3:6] = STICK
+    np.testing.assert_array_equal(policy, book)
+
+
+def test_blackjack_state_labels_round_trip():
+    """Every state's label maps back to its index; naturals and the terminal state are labelled apart."""
+    mdp = blackjack()
+    for s, label in enumerate(mdp.labels[:200]):
+        assert blackjack_state(*label) == s
+    for s in range(200, 210):
+        assert mdp.labels[s] == (21, s - 199, 1, "natural") and blackjack_state(21, s - 199, 1, natural=True) == s
+    assert mdp.labels[BLACKJACK_TERMINAL] == "terminal"
+    with pytest.raises(ValueError, match="12..21"):
+        blackjack_state(11, 3, False)
+    with pytest.raises(ValueError, match="natural"):
+        blackjack_state(20, 3, True, natural=True)
+
+
+def test_blackjack_wrapper_hits_below_12_and_spots_naturals():
+    """The wrapper's first state is the raw deal when its sum is 12 or more (a natural if it is a soft 21), else after auto-hits."""
+    seen_natural = seen_auto_hit = False
+    for seed in range(300):
+        raw, _ = gym.make("Blackjack-v1", sab=True).reset(seed=seed)
+        s, info = BlackjackObservation(gym.make("Blackjack-v1", sab=True)).reset(seed=seed)
+        if raw[0] >= 12:
+            assert info["auto_hits"] == 0 and info["observation"] == raw
+            natural = raw[0] == 21 and raw[2] == 1
+            assert s == blackjack_state(*raw, natural=natural)
+            seen_natural |= natural
+        else:
+            assert info["auto_hits"] >= 1 and info["observation"][0] >= 12 and s < 200
+            seen_auto_hit = True
+    assert seen_natural and seen_auto_hit
+    env = BlackjackObservation(gym.make("Blackjack-v1", sab=True))
+    env.reset(seed=0)
+    s, reward, terminated, truncated, info = env.step(STICK)
+    assert terminated and s == BLACKJACK_TERMINAL and reward in (-1.0, 0.0, 1.0)
+    with pytest.raises(TypeError, match="Blackjack"):
+        BlackjackObservation(gym.make("FrozenLake-v1"))
+
+
+def test_blackjack_model_and_gymnasium_have_the_same_outcome_distribution():
+    """gymnasium's Blackjack-v1 (sab=True), seen through the wrapper, samples the model's p(s', r | s, a).
+
+    20,000 episodes with random actions: the start states, and for every (s, a) the next state or
+    the final reward, are compared with the model by a chi-square test (cells with expected count
+    below 5 pooled per row) at level 1e-4; the mean return must match the model's value of the
+    random policy within 4 standard errors.
+    """
+    mdp = blackjack()
+    env = BlackjackObservation(gym.make("Blackjack-v1", sab=True))
+    rng = np.random.default_rng(15)
+    actions = rng.integers(2, size=200_000).tolist()
+    starts = np.zeros(mdp.n_states)
+    counts: dict = {}
+    returns = []
+    env.reset(seed=16)
+    for _ in range(20_000):
+        s, _ = env.reset()
+        starts[s] += 1
+        done, G = False, 0.0
+        while not done:
+            a = actions.pop()
+            s2, r, done, _, _ = env.step(a)
+            key = ("end", r) if done else s2
+            counts.setdefault((s, a), {}).setdefault(key, 0)
+            counts[s, a][key] += 1
+            G, s = G + r, s2
+        returns.append(G)
+
+    def row_statistic(observed: dict, expected_p: dict, n: int) -> tuple[float, int]:
+        assert set(observed) <= set(expected_p), f"impossible outcome {set(observed) - set(expected_p)}"
+        cells, pooled_o, pooled_e = [], 0.0, 0.0
+        for key, p in expected_p.items():
+            if n * p >= 5:
+                cells.append((observed.get(key, 0), n * p))
+            else:
+                pooled_o, pooled_e = pooled_o + observed.get(key, 0), pooled_e + n * p
+        if pooled_e > 0:
+            cells.append((pooled_o, pooled_e))
+        if len(cells) < 2:
+            return 0.0, 0
+        return sum((o - e) ** 2 / e for o, e in cells), len(cells) - 1
+
+    statistic, df = row_statistic({s: c for s, c in enumerate(starts) if c}, dict(enumerate(mdp.initial)), 20_000)
+    for (s, a), observed in counts.items():
+        expected_p: dict = {}
+        for p, s2, r, done in mdp.transitions[s][a]:
+            key = ("end", r) if done else s2
+            expected_p[key] = expected_p.get(key, 0.0) + p
+        x, d = row_statistic(observed, expected_p, sum(observed.values()))
+        statistic, df = statistic + x, df + d
+    assert df > 300
+    assert statistic <= chi2_quantile(df), (statistic, df)
+    value = mdp.initial @ exact_value(mdp, mdp.uniform_policy(), 1.0)
+    assert abs(np.mean(returns) - value) <= 4 * np.std(returns) / math.sqrt(len(returns))
