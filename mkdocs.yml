@@ -59,6 +59,8 @@ plugins:
 nav:
   - Home: index.md
   - Chapter 4 (Dynamic programming): chapter4.md
+  - Chapter 5 (Monte Carlo methods): chapter5.md
+  - Chapter 6 (Temporal-difference learning): chapter6.md
   - Experiments: experiments.md
   - Exercises: exercises.md
   - Design: design.md
@@ -66,5 +68,8 @@ nav:
       - sutton.mdp: api/mdp.md
       - sutton.models: api/models.md
       - sutton.dp: api/dp.md
+      - sutton.mc: api/mc.md
+      - sutton.td: api/td.md
       - sutton.policies: api/policies.md
+      - sutton.wrappers: api/wrappers.md
       - sutton.experiments: api/experiments.md

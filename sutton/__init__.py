@@ -16,6 +16,7 @@ from sutton.dp import (
 from sutton.mc import first_visit_mc_prediction, mc_exploring_starts, on_policy_mc_control
 from sutton.mdp import InvalidMDPError, TabularEnv, TabularMDP
 from sutton.policies import epsilon_greedy_action, epsilon_greedy_policy, greedy_policy
+from sutton.td import expected_sarsa, q_learning, sarsa, td0_prediction
 
 __version__ = "0.1.0"
 
@@ -33,6 +34,10 @@ __all__ = [
     "first_visit_mc_prediction",
     "mc_exploring_starts",
     "on_policy_mc_control",
+    "td0_prediction",
+    "sarsa",
+    "q_learning",
+    "expected_sarsa",
     "greedy_policy",
     "epsilon_greedy_policy",
     "epsilon_greedy_action",

@@ -39,7 +39,8 @@ from __future__ import annotations
 import bisect
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 import gymnasium as gym
@@ -66,8 +67,29 @@ MAX_STEPS = 100_000
 _BLOCK = 4096  # uniforms drawn per call to the generator
 
 
+class _NpzResult:
+    """Save a result's arrays to ``.npz`` and load them back, exactly and without pickle."""
+
+    def save(self, path: str | Path) -> Path:
+        """Write every field to an ``.npz`` file (the suffix is added if missing); returns the path."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        arrays = {f.name: np.asarray(getattr(self, f.name)) for f in fields(self) if getattr(self, f.name) is not None}
+        np.savez(path, **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path):
+        """Read a file written by :meth:`save` (``allow_pickle=False``); the round trip is exact."""
+        with np.load(path, allow_pickle=False) as data:
+            values = {name: data[name] for name in data.files}
+        values["checkpoints"] = tuple(int(c) for c in values.get("checkpoints", ()))
+        return cls(**values)
+
+
 @dataclass(frozen=True)
-class MCPredictionResult:
+class MCPredictionResult(_NpzResult):
     """Result of :func:`first_visit_mc_prediction`.
 
     Attributes:
@@ -79,6 +101,8 @@ class MCPredictionResult:
         history: ``V`` after each episode count in ``checkpoints``, shape
             ``(len(checkpoints), n_states)``; ``None`` when no checkpoints were asked for.
         checkpoints: the episode counts of ``history``.
+
+    ``result.save(path)`` writes it to ``.npz``; ``MCPredictionResult.load(path)`` reads it back.
     """
 
     V: np.ndarray
@@ -91,7 +115,7 @@ class MCPredictionResult:
 
 
 @dataclass(frozen=True)
-class MCControlResult:
+class MCControlResult(_NpzResult):
     """Result of :func:`mc_exploring_starts` and :func:`on_policy_mc_control`.
 
     Attributes:
@@ -105,6 +129,8 @@ class MCControlResult:
         history: ``Q`` after each episode count in ``checkpoints``, shape
             ``(len(checkpoints), n_states, n_actions)``; ``None`` without checkpoints.
         checkpoints: the episode counts of ``history``.
+
+    ``result.save(path)`` writes it to ``.npz``; ``MCControlResult.load(path)`` reads it back.
     """
 
     Q: np.ndarray
@@ -304,6 +330,11 @@ def mc_exploring_starts(
             "on_policy_mc_control, which needs no exploring starts, or an exact model (e.g. sutton.models.blackjack())."
         )
     mdp = base.mdp
+    if (mdp.n_states, mdp.n_actions) != (n_states, n_actions):
+        raise TypeError(
+            f"mc_exploring_starts: the wrappers change the spaces to {env.observation_space}, {env.action_space}; "
+            f"exploring starts need the model's own states and actions ({mdp.n_states}, {mdp.n_actions})"
+        )
     _check_common(gamma, n_episodes, max_episode_steps)
     checkpoints = _check_checkpoints(checkpoints, n_episodes)
     mask = mdp.action_mask
@@ -438,7 +469,8 @@ def on_policy_mc_control(
     _check_common(gamma, n_episodes, max_episode_steps)
     checkpoints = _check_checkpoints(checkpoints, n_episodes)
     base = env.unwrapped
-    mask = base.mdp.action_mask if isinstance(base, TabularEnv) else np.ones((n_states, n_actions), dtype=bool)
+    tabular = isinstance(base, TabularEnv) and base.mdp.action_mask.shape == (n_states, n_actions)
+    mask = base.mdp.action_mask if tabular else np.ones((n_states, n_actions), dtype=bool)
     rng = np.random.default_rng(seed)
     reset, step, limit = _fast_env(env, rng, max_episode_steps)
     uniform = _uniforms(rng)
@@ -590,8 +622,8 @@ def _check_spaces(env: gym.Env, name: str) -> tuple[int, int]:
 
 def _check_policy(env: gym.Env, pi, n_states: int, n_actions: int) -> np.ndarray:
     base = env.unwrapped
-    if isinstance(base, TabularEnv):
-        return base.mdp.validate_policy(pi)
+    if isinstance(base, TabularEnv) and (base.mdp.n_states, base.mdp.n_actions) == (n_states, n_actions):
+        return base.mdp.validate_policy(pi)  # also refuses probability on actions a state lacks
     pi = np.asarray(pi, dtype=float)
     if pi.shape != (n_states, n_actions):
         raise ValueError(f"pi must have shape (n_states, n_actions) = ({n_states}, {n_actions}), got {pi.shape}")

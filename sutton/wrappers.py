@@ -369,7 +369,8 @@ class BlackjackObservation(gym.Wrapper):
     Example:
         >>> env = BlackjackObservation(gym.make("Blackjack-v1", sab=True))
         >>> s, info = env.reset(seed=3)
-        >>> env.observation_space, info["observation"][0] >= 12
+        >>> player_sum, dealer_card, usable_ace = info["observation"]
+        >>> env.observation_space, player_sum >= 12
         (Discrete(211), True)
     """
 

@@ -360,6 +360,23 @@ def test_same_seed_is_identical_on_gymnasium_blackjack(impl):
     np.testing.assert_array_equal(runs[0].episode_returns, runs[1].episode_returns)
 
 
+@pytest.mark.parametrize("algorithm", ["first_visit_mc_prediction", "mc_exploring_starts"])
+def test_results_save_and_load_exactly_without_pickle(impl, algorithm, tmp_path):
+    """A result written to .npz and read back with allow_pickle=False is identical, field by field."""
+    mdp = random_mdp(4, 2, seed=17)
+    if algorithm == "first_visit_mc_prediction":
+        result = impl.first_visit_mc_prediction(mdp.to_env(), mdp.uniform_policy(), gamma=0.9, n_episodes=50, seed=0,
+                                                checkpoints=(10, 50))
+    else:
+        result = impl.mc_exploring_starts(mdp.to_env(), gamma=0.9, n_episodes=50, seed=0)
+    loaded = type(result).load(result.save(tmp_path / "result"))
+    for name, value in vars(result).items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(getattr(loaded, name), value)
+        else:
+            assert getattr(loaded, name) == value, name
+
+
 # ---------------------------------------------------------------- errors
 class _DiscreteObsBoxAction(gym.Env):
     observation_space = gym.spaces.Discrete(3)

@@ -111,7 +111,7 @@ def start_value(mdp: TabularMDP, policy: np.ndarray, gamma: float, fallback: np.
                 frontier.append(s_next)
     pi = np.where(reached[:, None], policy, fallback)
     try:
-        V = policy_evaluation(mdp, pi, gamma=gamma, theta=1e-10).V
+        V = policy_evaluation(mdp, pi, gamma=gamma, theta=1e-10, in_place=False, max_sweeps=1000).V
     except ValueError:  # ConvergenceError: the policy never terminates from a reachable state
         return -np.inf
     return float(mdp.initial @ V)
@@ -271,7 +271,7 @@ def test_taxi_greedy_policy_is_within_0_1_of_optimal(impl):
     whose map lacked a wall).
     """
     mdp = taxi()
-    V_star = value_iteration(mdp, gamma=1.0, theta=1e-10)
+    V_star = value_iteration(mdp, gamma=1.0, theta=1e-10, in_place=False)
     optimum = float(mdp.initial @ V_star.V)
     assert optimum == pytest.approx(7.93, abs=0.005)
     result = impl.q_learning(gym.make("Taxi-v4"), alpha=0.5, gamma=1.0, epsilon=linear_schedule(1.0, 0.0, 2000),

@@ -50,6 +50,22 @@ def checkpoints_up_to(n: int) -> list[int]:
     return counts + [n]
 
 
+def return_sd(mdp, pi: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The exact standard deviation of the (undiscounted) return from each state under pi.
+
+    The second moment M(s) = E[G^2] obeys its own Bellman equation: an outcome (p, s', r, done)
+    of (s, a) adds p (r^2 + 2 r v(s') + M(s')), the last two terms only if the episode goes on.
+    """
+    first = np.zeros(mdp.n_states)
+    for s, actions in enumerate(mdp.transitions):
+        for a, outcomes in enumerate(actions):
+            for p, s2, r, done in outcomes:
+                first[s] += pi[s, a] * p * (r * r + (0.0 if done else 2 * r * v[s2]))
+    P_pi = np.einsum("sa,sat->st", pi, mdp.P)
+    M = np.linalg.solve(np.eye(mdp.n_states) - P_pi, first)
+    return np.sqrt(np.maximum(M - v**2, 0.0))
+
+
 def errors(V: np.ndarray, exact: np.ndarray) -> dict:
     error = np.abs(V - exact)[BOOK_STATES]
     return {"max": float(error.max()), "mean": float(error.mean()), "argmax": int(error.argmax())}
@@ -81,6 +97,7 @@ def run(seed: int, quick: bool) -> dict:
         "V_many": result.V,
         "exact": exact,
         "visits": result.visits,
+        "return_sd": return_sd(mdp, pi, exact),
         "checkpoints": list(result.checkpoints),
         "max_error": [errors(V, exact)["max"] for V in result.history],
         "mean_error": [errors(V, exact)["mean"] for V in result.history],
@@ -102,6 +119,14 @@ def summarize(runs: list[dict], quick: bool) -> dict:
             f"{e['max']:.3f} at {mdp.labels[e['argmax']]} (mean over the 200 states {e['mean']:.4f})"
         )
     visits = np.asarray(data["visits"])
+    error = np.abs(np.asarray(data["V_many"]) - exact)[BOOK_STATES]
+    se = np.asarray(data["return_sd"])[BOOK_STATES] / np.sqrt(np.maximum(visits[BOOK_STATES], 1))
+    z = np.where(visits[BOOK_STATES] > 0, error / se, 0.0)  # every book state's return has sd > 0
+    worst = int(np.argmax(z))
+    summary[f"largest error in standard errors after {many:,} (sd(s) / sqrt(N(s)))"] = (
+        f"{z[worst]:.2f} at {mdp.labels[worst]}; {np.mean(z > 2):.0%} of the 200 states beyond 2 SE "
+        "(about 5% expected)"
+    )
     summary["least visited book state after all episodes"] = (
         f"{mdp.labels[int(visits[BOOK_STATES].argmin())]}: {int(visits[BOOK_STATES].min()):,} returns"
     )

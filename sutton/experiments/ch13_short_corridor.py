@@ -7,11 +7,12 @@ over 100 runs, against v*(s_0) = J(2 - sqrt 2) = -11.657.
 
 Values the book does not give, chosen here:
 
-* the initial theta = (-1.47, 1.47): pi(right) = 0.050, the epsilon-greedy-left policy of
+* the initial theta = (-ln(19)/2, ln(19)/2) ≈ (-1.472, 1.472): pi(right) = 0.05, the epsilon-greedy-left policy of
   Example 13.1 with epsilon = 0.1 (J = -82.1), which makes the curves start near -80 as the
   book's do;
 * every episode is capped at 1000 steps (a time limit). Without a cap a run whose policy has
-  become almost deterministic never finishes its episode; no normal episode comes near the cap.
+  become almost deterministic never finishes its episode; no normal episode comes near the cap
+  (at pi(right) = 0.05 the mean length is 82), so a run that hits it is counted as "runaway".
 
 What we found, and why the figure has two panels. Applied literally, the box updates theta
 after *every step*, so within one long early episode (a few hundred steps, returns of several
@@ -41,8 +42,8 @@ ALPHAS = (2**-12, 2**-13, 2**-14)
 ALPHA_LABELS = ("2^-12", "2^-13", "2^-14")
 N_EPISODES = 1000
 RUNS_PER_SEED = 10  # 10 seeds (the default) x 10 runs = the book's 100 runs
-#: pi(right) = 1 / (1 + e^2.94) = 0.050: epsilon-greedy-left with epsilon = 0.1.
-THETA_0 = (-1.47, 1.47)
+#: pi(right) = 1 / (1 + 19) = 0.05 exactly: epsilon-greedy-left with epsilon = 0.1.
+THETA_0 = (-0.5 * float(np.log(19.0)), 0.5 * float(np.log(19.0)))
 MAX_EPISODE_STEPS = 1000
 GAMMA = 1.0
 VARIANTS = ("box", "per_episode")
@@ -82,8 +83,7 @@ def reinforce_per_episode(env, policy, alpha: float, gamma: float, n_episodes: i
 def run(seed: int, quick: bool) -> dict:
     n_runs = 1 if quick else RUNS_PER_SEED
     n_episodes = 50 if quick else N_EPISODES
-    max_steps = 300 if quick else MAX_EPISODE_STEPS
-    env = short_corridor().to_env(max_episode_steps=max_steps)
+    env = short_corridor().to_env(max_episode_steps=MAX_EPISODE_STEPS)
     data: dict = {}
     jobs = [(v, i, r) for v in VARIANTS for i in range(len(ALPHAS)) for r in range(n_runs)]
     for variant, i, r in progress(jobs, desc=f"seed {seed}"):
@@ -131,7 +131,7 @@ def summarize(runs: list[dict], quick: bool) -> dict:
     p_star, J_star = SHORT_CORRIDOR_OPTIMUM
     summary = {
         "optimum": f"J(p*) = {J_star:.3f} at p* = 2 - sqrt(2) = {p_star:.4f} (book: v*(s0) ≈ -11.6, p ≈ 0.59)",
-        "initial policy": f"theta = {THETA_0}: pi(right) = {p_right(np.array(THETA_0)):.3f}, J = {short_corridor_value(p_right(np.array(THETA_0))):.1f}",
+        "initial policy": f"theta = ({THETA_0[0]:.4f}, {THETA_0[1]:.4f}): pi(right) = {p_right(np.array(THETA_0)):.3f}, J = {short_corridor_value(p_right(np.array(THETA_0))):.1f}",
     }
     for key in runs[0]:
         pooled = _pooled(runs, key)
@@ -163,9 +163,7 @@ def plot(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
             if pooled["runaway"] and pooled["mean_kept"] is not None:
                 ax.plot(x, pooled["mean_kept"], color=colors[label], lw=1, ls=":",
                         label=f"  without its {pooled['runaway']} runaway runs")
-        ax.axhline(SHORT_CORRIDOR_OPTIMUM[1], color="gray", ls="--", lw=1)
-        ax.text(len(x) * 0.98, SHORT_CORRIDOR_OPTIMUM[1] + 1.5, "$v_*(s_0)$ = -11.6", ha="right", va="bottom",
-                fontsize=8, color="gray")
+        ax.axhline(SHORT_CORRIDOR_OPTIMUM[1], color="gray", ls="--", lw=1, label="$v_*(s_0)$ = -11.66")
         ax.set_ylim(-90, -10)
         ax.set_xlabel("Episode")
         ax.set_title(VARIANT_TITLES[variant], fontsize=9)

@@ -1,0 +1,136 @@
+"""Figure 13.2: REINFORCE with and without a baseline on the short corridor.
+
+The book's setting: the short corridor, gamma = 1, REINFORCE with alpha = 2^-13 against
+REINFORCE with baseline with alpha_theta = 2^-9 and alpha_w = 2^-6, the baseline being one
+number for every state (``v(s, w) = w``, :func:`sutton.pg.bias_features`), 1000 episodes,
+averaged over 100 runs. Both use the boxes exactly (updates after every step).
+
+Values the book does not give, chosen here as for Figure 13.1: the initial theta
+(pi(right) = 0.05, epsilon-greedy-left), ``w = 0`` at the start, and a cap of 1000 steps per
+episode (counted in the summary; a run that hits it has a nearly deterministic policy for a
+while).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from sutton.experiments import Experiment, progress, register
+from sutton.experiments._plotting import save
+from sutton.experiments.ch13_short_corridor import MAX_EPISODE_STEPS, N_EPISODES, RUNS_PER_SEED, THETA_0, p_right
+from sutton.models import SHORT_CORRIDOR_OPTIMUM, short_corridor
+from sutton.pg import LinearValue, SoftmaxLinearPolicy, bias_features, reinforce, reinforce_with_baseline, short_corridor_features
+
+ALPHA = 2**-13
+ALPHA_THETA, ALPHA_W = 2**-9, 2**-6
+GAMMA = 1.0
+METHODS = ("REINFORCE", "REINFORCE with baseline")
+
+
+def run(seed: int, quick: bool) -> dict:
+    n_runs = 1 if quick else RUNS_PER_SEED
+    n_episodes = 50 if quick else N_EPISODES
+    env = short_corridor().to_env(max_episode_steps=MAX_EPISODE_STEPS)
+    data: dict = {}
+    for m, method in enumerate(METHODS):
+        entry = data[method] = {"sum": np.zeros(n_episodes), "sumsq": np.zeros(n_episodes), "n": 0, "final_p": [],
+                                "final_w": [], "truncated_episodes": 0, "runs_hitting_cap": 0}
+        for r in progress(range(n_runs), desc=f"seed {seed} {method}"):
+            rng = np.random.default_rng([seed, m, r])
+            policy = SoftmaxLinearPolicy(short_corridor_features(), theta=THETA_0)
+            if m == 0:
+                result = reinforce(env, policy, ALPHA, GAMMA, n_episodes, seed=rng)
+            else:
+                result = reinforce_with_baseline(env, policy, LinearValue(bias_features()), ALPHA_THETA, ALPHA_W,
+                                                 GAMMA, n_episodes, seed=rng)
+                entry["final_w"].append(float(result.w[0]))
+            entry["sum"] += result.episode_returns
+            entry["sumsq"] += result.episode_returns**2
+            entry["n"] += 1
+            entry["final_p"].append(p_right(policy.theta))
+            truncated = int((~result.episode_terminated).sum())
+            entry["truncated_episodes"] += truncated
+            entry["runs_hitting_cap"] += int(truncated > 0)
+    return data
+
+
+def _pooled(runs: list[dict], method: str) -> dict:
+    n = sum(r[method]["n"] for r in runs)
+    mean = sum(np.asarray(r[method]["sum"]) for r in runs) / n
+    mean_sq = sum(np.asarray(r[method]["sumsq"]) for r in runs) / n
+    return {
+        "n": n, "mean": mean, "se": np.sqrt(np.maximum(mean_sq - mean**2, 0.0) / max(n - 1, 1)),
+        "final_p": np.concatenate([r[method]["final_p"] for r in runs]),
+        "final_w": np.concatenate([r[method]["final_w"] for r in runs]) if runs[0][method]["final_w"] else None,
+        "truncated_episodes": sum(r[method]["truncated_episodes"] for r in runs),
+        "runs_hitting_cap": sum(r[method]["runs_hitting_cap"] for r in runs),
+    }
+
+
+def first_episode_within(mean: np.ndarray, target: float, window: int = 20) -> int | None:
+    """The first episode from which the trailing ``window``-episode average of the mean curve is above ``target``."""
+    if len(mean) < window:
+        return None
+    smooth = np.convolve(mean, np.ones(window) / window, mode="valid")
+    hits = np.flatnonzero(smooth >= target)
+    return int(hits[0] + window) if hits.size else None
+
+
+def summarize(runs: list[dict], quick: bool) -> dict:
+    summary = {"optimum": f"v*(s0) = J(2 - sqrt 2) = {SHORT_CORRIDOR_OPTIMUM[1]:.3f} (book: -11.6)"}
+    for method in METHODS:
+        pooled = _pooled(runs, method)
+        mean = pooled["mean"]
+        reach = first_episode_within(mean, SHORT_CORRIDOR_OPTIMUM[1] - 2.0)
+        line = (f"{pooled['n']} runs: mean return episodes 1-10 {mean[:10].mean():.1f}, 91-110 "
+                f"{mean[90:110].mean() if len(mean) >= 110 else float('nan'):.1f}, last 100 {mean[-100:].mean():.2f}; "
+                f"20-episode average first within 2 of v* at episode {reach}; final pi(right) "
+                f"{pooled['final_p'].mean():.3f} ± {pooled['final_p'].std(ddof=1) if pooled['n'] > 1 else 0:.3f}; "
+                f"runs hitting the {MAX_EPISODE_STEPS}-step cap: {pooled['runs_hitting_cap']} "
+                f"({pooled['truncated_episodes']} episodes)")
+        if pooled["final_w"] is not None:
+            line += f"; final w {pooled['final_w'].mean():.2f}"
+        summary[method] = line
+    return summary
+
+
+def plot(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    styles = {
+        "REINFORCE": dict(color="tab:red", label="REINFORCE, α = 2$^{-13}$"),
+        "REINFORCE with baseline": dict(color="tab:green", label="REINFORCE with baseline, α$^θ$ = 2$^{-9}$, α$^w$ = 2$^{-6}$"),
+    }
+    for method in METHODS:
+        pooled = _pooled(runs, method)
+        x = np.arange(1, len(pooled["mean"]) + 1)
+        ax.plot(x, pooled["mean"], lw=1, **styles[method])
+        ax.fill_between(x, pooled["mean"] - pooled["se"], pooled["mean"] + pooled["se"],
+                        color=styles[method]["color"], alpha=0.15, lw=0)
+    ax.axhline(SHORT_CORRIDOR_OPTIMUM[1], color="gray", ls="--", lw=1, label="$v_*(s_0)$ = -11.66")
+    ax.set_ylim(-90, -10)
+    ax.set_xlabel("Episode")
+    n = _pooled(runs, METHODS[0])["n"]
+    ax.set_ylabel(f"Total reward on episode\n(averaged over {n} runs, ± 1 s.e.)")
+    ax.set_title("Figure 13.2: REINFORCE with and without a baseline (short corridor)", fontsize=10)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    return [save(fig, out_dir / "figure_13_2.png")]
+
+
+register(Experiment(
+    name="book-13.2-reinforce-baseline",
+    title="Figure 13.2: REINFORCE (alpha = 2^-13) vs REINFORCE with baseline (2^-9, 2^-6) on the short corridor",
+    chapter=13,
+    run=run,
+    summarize=summarize,
+    plot=plot,
+    default_seeds=10,
+    description=(
+        "The two boxes of §13.3-13.4 on the short corridor from pi(right) = 0.05, gamma = 1, "
+        f"{N_EPISODES} episodes, {RUNS_PER_SEED} runs per seed (10 seeds = the book's 100 runs); "
+        "the baseline is a single learned number w."
+    ),
+))

@@ -1,0 +1,417 @@
+"""The seed notebook's policy-gradient experiments, reproduced with :func:`sutton.pg.batch_reinforce`.
+
+Three experiments, each with the seed's hyperparameters (read from its calls) and several seeds:
+
+* ``seed-pg-mountaincar``: the linear agent with one parameter (``x = a sign(v)``) under the
+  four reward systems, 5 agents each (the seed trained 5), with the seed's uniform noise on
+  theta after every batch and its theta reset; and the two-parameter agent (sign of velocity,
+  "left measure" of position).
+* ``seed-pg-linear``: the general linear agent (``x = a [s, (s^2,) 1]``) on CartPole-v1 and
+  Acrobot-v1, simple vs quadratic features, plus this package's tuned linear setting on CartPole.
+* ``seed-pg-nn``: the Keras agent ("simple": one hidden layer of 3 ReLUs; "complex": 5-5),
+  RMSprop(0.1), batches of 200 episodes, returns standardised, on MountainCar with the velocity
+  reward, CartPole-v1 and Acrobot-v1; plus this package's tuned neural setting on CartPole.
+
+How the seed's agents map onto ``batch_reinforce``: linear agents sum
+``lr * G_t * gamma^t * grad ln pi`` over the batch and step by plain ascent
+(``reduction="sum"``); the Keras agents minimise the mean of ``G_t``-weighted cross-entropy with
+RMSprop and no ``gamma^t`` (``reduction="mean"``, ``discount_gradient=False``,
+``optimizer=RMSprop(0.1)``), with Keras' default Glorot-uniform weights. All standardise the
+returns of each batch.
+
+Departures, each for speed or because gymnasium changed: episodes of a batch run in parallel on
+numpy vector envs (gymnasium's ``CartPoleVectorEnv``, and :mod:`sutton.experiments._vector_envs`
+for MountainCar and Acrobot; same dynamics, checked against gymnasium in the tests); "goal
+reached" is gymnasium's ``terminated`` (the seed used ``steps < 200``); learning curves are
+trailing 100-episode means (the seed plotted the mean of all episodes so far).
+
+"Solved" is the seed's criterion for CartPole-v1: 100 consecutive training episodes with a return
+of at least 475, counted from the first episode of that streak (the seed's ``get_streak``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+import gymnasium as gym
+import matplotlib.pyplot as plt
+import numpy as np
+
+from sutton.experiments import Experiment, progress, register
+from sutton.experiments._plotting import moving_average, save
+from sutton.experiments._vector_envs import AcrobotVectorEnv, MountainCarVectorEnv
+from sutton.nn import Adam, RMSprop
+from sutton.pg import (
+    SoftmaxLinearPolicy,
+    SoftmaxMLPPolicy,
+    batch_reinforce,
+    general_features,
+    mountain_car_2d_features,
+    mountain_car_velocity_features,
+    per_action_features,
+)
+
+#: The seed's episode counts per batch: 100 for its linear agents, 200 for its Keras agents.
+LINEAR_BATCH, NN_BATCH = 100, 200
+#: What the seed reported for CartPole-v1 (start of the first 100-episode streak at >= 475).
+SEED_SOLVED_NN, SEED_SOLVED_LINEAR = 1601, 2398
+
+
+def solved_episode(scores: np.ndarray, threshold: float = 475.0, window: int = 100) -> int | None:
+    """The seed's ``get_streak``: the (1-based) first episode of the first ``window`` consecutive scores >= threshold.
+
+    Example:
+        >>> solved_episode(np.array([10] * 5 + [500] * 100))
+        6
+        >>> solved_episode(np.array([500] * 99)) is None
+        True
+    """
+    good = np.asarray(scores) >= threshold
+    streak = 0
+    for i, ok in enumerate(good):
+        streak = streak + 1 if ok else 0
+        if streak >= window:
+            return i + 2 - window
+    return None
+
+
+def _cartpole(n_envs: int):
+    return gym.make_vec("CartPole-v1", num_envs=n_envs, vectorization_mode="vector_entry_point")
+
+
+def _spread(values: list, fmt: str = "{:.0f}") -> str:
+    """'median [min-max] (n/N)' over seeds; None values (not solved) are counted and left out."""
+    finite = [v for v in values if v is not None]
+    if not finite:
+        return f"none of {len(values)}"
+    text = f"{fmt.format(np.median(finite))} [{fmt.format(min(finite))}-{fmt.format(max(finite))}]"
+    return text + ("" if len(finite) == len(values) else f" ({len(finite)}/{len(values)} seeds)")
+
+
+def _curve_panel(ax, runs: list[dict], key: str, label: str, color: str, field: str = "returns", window: int = 100):
+    """Trailing-window mean of each seed's curve: the median over seeds, with the min-max band."""
+    curves = [moving_average(r[key][field], window) for r in runs if key in r]
+    n = min(len(c) for c in curves)
+    stack = np.array([c[:n] for c in curves])
+    x = np.arange(1, n + 1)
+    ax.plot(x, np.median(stack, axis=0), color=color, lw=1.2, label=f"{label} ({len(curves)} seeds)")
+    if len(curves) > 1:
+        ax.fill_between(x, stack.min(axis=0), stack.max(axis=0), color=color, alpha=0.15, lw=0)
+
+
+# ============================================================================ seed-pg-mountaincar
+#: The seed's calls: (reward system, gamma, number of batches); lr 1e-2, 100 episodes per batch.
+MOUNTAIN_CAR_RUNS = (("default", 0.99, 30), ("distance from bottom", 0.99, 10),
+                     ("1 for finish", 1.0, 20), ("speed for finish", 1.0, 20))
+MOUNTAIN_CAR_2D_RUN = ("speed for finish", 1.0, 20)
+MOUNTAIN_CAR_LR = 1e-2
+MOUNTAIN_CAR_NOISE = 1.0  # the seed: theta += uniform(-1, 1) after every batch
+RESET_SCALE = 0.1  # the seed: theta <- normal(0, 0.1) when it resets
+#: What the seed wrote about each run (it printed no table).
+MOUNTAIN_CAR_SEED_SAID = {
+    "default": "needed a theta reset in most runs; once the goal is reached theta grows, ~120 steps",
+    "distance from bottom": "consistent, no resets needed, reaches the goal quickly",
+    "1 for finish": "better than default, fewer resets, learns more quickly",
+    "speed for finish": "no significant improvement over '1 for finish'",
+    "2-D, speed for finish": "no improvement over the 1-D agent; needs more training",
+}
+
+
+def _theta_reset(n_batches: int, resets: list):
+    """The seed's rule: at batches int(n/3), 2 int(n/3), ... reset theta if the batch's last episode missed the goal."""
+    every = max(int(n_batches / 3), 1)
+
+    def callback(batch: int, policy: Any, lengths: np.ndarray, terminated: np.ndarray, rng: np.random.Generator) -> None:
+        if (batch + 1) % every == 0 and not terminated[-1]:
+            policy.theta[:] = rng.normal(0.0, RESET_SCALE, size=policy.theta.shape)
+            resets.append(batch)
+
+    return callback
+
+
+def _mountain_car_agent(system: str, gamma: float, n_batches: int, two_d: bool, seed: int, quick: bool) -> dict:
+    batch = 10 if quick else LINEAR_BATCH
+    n_batches = 3 if quick else n_batches
+    features = mountain_car_2d_features() if two_d else mountain_car_velocity_features()
+    policy = SoftmaxLinearPolicy(features)  # theta = 0, as the seed
+    resets: list[int] = []
+    result = batch_reinforce(MountainCarVectorEnv(batch, reward_system=system), policy, MOUNTAIN_CAR_LR, gamma,
+                             n_batches, batch, exploration_noise=MOUNTAIN_CAR_NOISE,
+                             callback=_theta_reset(n_batches, resets), seed=seed, record_history=True)
+    lengths = result.episode_lengths
+    reached = np.flatnonzero(result.episode_terminated)
+    return {"theta_history": result.theta_history, "lengths": lengths, "resets": resets,
+            "first_goal_episode": int(reached[0]) + 1 if reached.size else None,
+            "last100_steps": float(lengths[-100:].mean()),
+            "last100_goal_fraction": float(result.episode_terminated[-100:].mean())}
+
+
+def run_mountain_car(seed: int, quick: bool) -> dict:
+    out = {}
+    for system, gamma, n_batches in progress(MOUNTAIN_CAR_RUNS, desc=f"seed {seed}"):
+        out[system] = _mountain_car_agent(system, gamma, n_batches, False, seed, quick)
+    system, gamma, n_batches = MOUNTAIN_CAR_2D_RUN
+    out["2-D, speed for finish"] = _mountain_car_agent(system, gamma, n_batches, True, seed, quick)
+    return out
+
+
+def summarize_mountain_car(runs: list[dict], quick: bool) -> dict:
+    summary = {"columns": "last-100 mean steps median [min-max] | goal rate last 100 | final theta | resets | first goal episode || the seed said"}
+    for key in runs[0]:
+        agents = [r[key] for r in runs]
+        final_theta = np.array([a["theta_history"][-1] for a in agents])
+        theta_text = " ".join(_spread(list(final_theta[:, j]), "{:.1f}") for j in range(final_theta.shape[1]))
+        summary[key] = (
+            f"{_spread([a['last100_steps'] for a in agents])} | "
+            f"{np.mean([a['last100_goal_fraction'] for a in agents]):.0%} | theta {theta_text} | "
+            f"{sum(len(a['resets']) for a in agents)} resets in {len(agents)} agents | "
+            f"{_spread([a['first_goal_episode'] for a in agents])} || {MOUNTAIN_CAR_SEED_SAID[key]}"
+        )
+    return summary
+
+
+def plot_mountain_car(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
+    keys = list(runs[0])
+    fig, axes = plt.subplots(2, len(keys), figsize=(3.3 * len(keys), 5.6))
+    colors = plt.cm.viridis(np.linspace(0, 0.85, len(runs)))
+    for col, key in enumerate(keys):
+        top, bottom = axes[0, col], axes[1, col]
+        for agent, color in zip(runs, colors):
+            history = np.asarray(agent[key]["theta_history"])
+            for j, ls in zip(range(history.shape[1]), ("-", "--")):
+                top.plot(history[:, j], color=color, lw=1, ls=ls)
+            bottom.plot(moving_average(agent[key]["lengths"], 100), color=color, lw=1)
+        top.set_title(key, fontsize=9)
+        top.set_xlabel("batch (100 episodes)", fontsize=8)
+        bottom.set_xlabel("episode", fontsize=8)
+        bottom.set_ylim(80, 205)
+    axes[0, 0].set_ylabel("θ (2-D: dashed = left measure)")
+    axes[1, 0].set_ylabel("steps to done\n(trailing 100-episode mean)")
+    fig.suptitle(f"Seed notebook: linear REINFORCE on MountainCar-v0, {len(runs)} agents per reward system", fontsize=11)
+    fig.tight_layout()
+    return [save(fig, out_dir / "seed_pg_mountaincar.png")]
+
+
+register(Experiment(
+    name="seed-pg-mountaincar",
+    title="Seed notebook: linear policy-gradient agents on MountainCar-v0 under four reward systems",
+    chapter=13,
+    run=run_mountain_car,
+    summarize=summarize_mountain_car,
+    plot=plot_mountain_car,
+    default_seeds=5,
+    description=(
+        "The seed's 1-parameter agent (x = a sign(v)) with the reward systems default, distance from bottom, "
+        "1 for finish and speed for finish (lr 1e-2, batches of 100, its batch counts and gammas, uniform noise "
+        "on theta, theta reset at a third of the batches when the goal was missed), and its 2-parameter agent; "
+        "one agent per seed, 5 seeds as the seed's 5 agents."
+    ),
+))
+
+
+# ============================================================================ seed-pg-linear
+#: The seed's calls of its general linear agent: (env, lr, gamma, batches of 100).
+LINEAR_RUNS = (("CartPole-v1", 0.5, 0.99, 150), ("Acrobot-v1", 0.1, 0.99, 50))
+#: This package's tuned linear setting for CartPole: a weight vector and a bias per action,
+#: batches of 10 episodes, Adam on the mean gradient (see the Chapter 13 page).
+TUNED_LINEAR = dict(batch=10, n_batches=300, lr=0.05, gamma=0.99)
+
+
+def _linear_run(env_id: str, lr: float, gamma: float, n_batches: int, quadratic: bool, seed: int, quick: bool) -> dict:
+    batch = 10 if quick else LINEAR_BATCH
+    n_batches = 3 if quick else n_batches
+    if env_id == "CartPole-v1":
+        env, obs_dim, n_actions = _cartpole(batch), 4, 2
+    else:
+        env, obs_dim, n_actions = AcrobotVectorEnv(batch), 6, 3
+    policy = SoftmaxLinearPolicy(general_features(obs_dim, n_actions, quadratic=quadratic))
+    result = batch_reinforce(env, policy, lr, gamma, n_batches, batch, seed=seed)
+    return {"returns": result.episode_returns, "theta": result.theta,
+            "solved": solved_episode(result.episode_returns) if env_id == "CartPole-v1" else None}
+
+
+def tuned_linear_cartpole(seed: int, quick: bool = False, n_batches: int | None = None) -> dict:
+    """This package's tuned linear REINFORCE on CartPole-v1 (per-action weights and bias, batches of 10, Adam)."""
+    s = TUNED_LINEAR
+    n_batches = 5 if quick else (n_batches or s["n_batches"])
+    policy = SoftmaxLinearPolicy(per_action_features(4, 2))
+    result = batch_reinforce(_cartpole(s["batch"]), policy, None, s["gamma"], n_batches, s["batch"],
+                             reduction="mean", optimizer=Adam(s["lr"]), seed=seed)
+    return {"returns": result.episode_returns, "theta": result.theta, "solved": solved_episode(result.episode_returns)}
+
+
+def run_linear(seed: int, quick: bool) -> dict:
+    out = {}
+    for env_id, lr, gamma, n_batches in progress(LINEAR_RUNS, desc=f"seed {seed}"):
+        for quadratic in (False, True):
+            out[f"{env_id} {'quadratic' if quadratic else 'simple'}"] = _linear_run(env_id, lr, gamma, n_batches,
+                                                                                    quadratic, seed, quick)
+    out["CartPole-v1 tuned (per-action, Adam, batches of 10)"] = tuned_linear_cartpole(seed, quick)
+    return out
+
+
+def summarize_linear(runs: list[dict], quick: bool) -> dict:
+    summary = {}
+    for key in runs[0]:
+        items = [r[key] for r in runs]
+        last = _spread([float(np.mean(i["returns"][-100:])) for i in items], "{:.1f}")
+        if key.startswith("CartPole"):
+            summary[key] = (f"solved at episode {_spread([i['solved'] for i in items])} "
+                            f"(seed: {SEED_SOLVED_LINEAR}, its best linear model); last-100 mean return {last}")
+        else:
+            summary[key] = f"last-100 mean return {last} (the seed showed a rising curve, no number)"
+    return summary
+
+
+def plot_linear(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
+    for key, color in (("CartPole-v1 simple", "crimson"), ("CartPole-v1 quadratic", "orange"),
+                       ("CartPole-v1 tuned (per-action, Adam, batches of 10)", "tab:blue")):
+        _curve_panel(left, runs, key, key.replace("CartPole-v1 ", ""), color)
+    left.axhline(475, color="gray", ls="--", lw=1)
+    left.axvline(SEED_SOLVED_LINEAR, color="gray", ls=":", lw=1)
+    left.text(SEED_SOLVED_LINEAR, 20, " seed solved\n (2398)", fontsize=8, color="gray")
+    left.set_title("CartPole-v1, general linear agent", fontsize=10)
+    for key, color in (("Acrobot-v1 simple", "crimson"), ("Acrobot-v1 quadratic", "orange")):
+        _curve_panel(right, runs, key, key.replace("Acrobot-v1 ", ""), color)
+    right.set_title("Acrobot-v1, general linear agent", fontsize=10)
+    for ax in (left, right):
+        ax.set_xlabel("episode")
+        ax.set_ylabel("return (trailing 100-episode mean)")
+        ax.legend(fontsize=8)
+    fig.suptitle("Seed notebook: linear REINFORCE (median over seeds, min-max band)", fontsize=11)
+    fig.tight_layout()
+    return [save(fig, out_dir / "seed_pg_linear.png")]
+
+
+register(Experiment(
+    name="seed-pg-linear",
+    title="Seed notebook: the general linear policy-gradient agent on CartPole-v1 and Acrobot-v1",
+    chapter=13,
+    run=run_linear,
+    summarize=summarize_linear,
+    plot=plot_linear,
+    default_seeds=5,
+    description=(
+        "The seed's general linear agent, x(s, a) = a [s, (s^2,) 1], batches of 100 episodes with standardised "
+        "returns: CartPole-v1 (lr 0.5, gamma 0.99, 150 batches) and Acrobot-v1 (lr 0.1, 50 batches), simple and "
+        "quadratic features; plus this package's tuned linear setting on CartPole. Episodes to solve are "
+        "compared with the seed's 2398."
+    ),
+))
+
+
+# ============================================================================ seed-pg-nn
+#: The seed's Keras networks: hidden-layer widths.
+NETWORKS = {"simple": (3,), "complex": (5, 5)}
+#: The seed's calls of its Keras agent: (label, env, network, gamma, batches of 200, reward).
+NN_RUNS = (
+    ("MountainCar-v0 velocity reward, simple", "MountainCar-v0", "simple", 0.9, 50),
+    ("CartPole-v1 complex", "CartPole-v1", "complex", 0.9, 20),
+    ("CartPole-v1 simple", "CartPole-v1", "simple", 0.9, 20),
+    ("Acrobot-v1 complex", "Acrobot-v1", "complex", 0.99, 20),
+    ("Acrobot-v1 simple", "Acrobot-v1", "simple", 0.99, 20),
+)
+NN_LR = 0.1
+#: This package's tuned neural setting for CartPole: 16 tanh units, batches of 10, Adam.
+TUNED_NN = dict(hidden=(16,), activation="tanh", batch=10, n_batches=300, lr=0.02, gamma=0.99)
+
+
+def _nn_run(env_id: str, network: str, gamma: float, n_batches: int, seed: int, quick: bool) -> dict:
+    batch = 10 if quick else NN_BATCH
+    n_batches = 2 if quick else n_batches
+    if env_id == "CartPole-v1":
+        env, obs_dim, n_actions = _cartpole(batch), 4, 2
+    elif env_id == "Acrobot-v1":
+        env, obs_dim, n_actions = AcrobotVectorEnv(batch), 6, 3
+    else:
+        env, obs_dim, n_actions = MountainCarVectorEnv(batch, reward_system="velocity"), 2, 3
+    policy = SoftmaxMLPPolicy(obs_dim, n_actions, hidden=NETWORKS[network], activation="relu",
+                              init="glorot_uniform", seed=np.random.default_rng([seed, 1]))
+    result = batch_reinforce(env, policy, None, gamma, n_batches, batch, reduction="mean", discount_gradient=False,
+                             optimizer=RMSprop(NN_LR), seed=seed)
+    out = {"returns": result.episode_returns, "lengths": result.episode_lengths,
+           "goal": result.episode_terminated.astype(float)}
+    out["solved"] = solved_episode(result.episode_returns) if env_id == "CartPole-v1" else None
+    return out
+
+
+def tuned_nn_cartpole(seed: int, quick: bool = False, n_batches: int | None = None) -> dict:
+    """This package's tuned neural REINFORCE on CartPole-v1 (16 tanh units, batches of 10, Adam 0.02)."""
+    s = TUNED_NN
+    n_batches = 5 if quick else (n_batches or s["n_batches"])
+    policy = SoftmaxMLPPolicy(4, 2, hidden=s["hidden"], activation=s["activation"], seed=np.random.default_rng([seed, 1]))
+    result = batch_reinforce(_cartpole(s["batch"]), policy, None, s["gamma"], n_batches, s["batch"],
+                             reduction="mean", optimizer=Adam(s["lr"]), seed=seed)
+    return {"returns": result.episode_returns, "lengths": result.episode_lengths,
+            "solved": solved_episode(result.episode_returns)}
+
+
+def run_nn(seed: int, quick: bool) -> dict:
+    out = {}
+    for label, env_id, network, gamma, n_batches in progress(NN_RUNS, desc=f"seed {seed}"):
+        out[label] = _nn_run(env_id, network, gamma, n_batches, seed, quick)
+    out["CartPole-v1 tuned (16 tanh, Adam, batches of 10)"] = tuned_nn_cartpole(seed, quick)
+    return out
+
+
+def summarize_nn(runs: list[dict], quick: bool) -> dict:
+    summary = {}
+    for key in runs[0]:
+        items = [r[key] for r in runs]
+        last = _spread([float(np.mean(i["returns"][-100:])) for i in items], "{:.1f}")
+        if key.startswith("CartPole"):
+            summary[key] = (f"solved at episode {_spread([i['solved'] for i in items])} "
+                            f"(seed: {SEED_SOLVED_NN} with 'complex'); last-100 mean return {last}")
+        elif key.startswith("MountainCar"):
+            goal = _spread([float(np.mean(i["goal"][-200:])) for i in items], "{:.0%}")
+            steps = _spread([float(np.mean(i["lengths"][-200:])) for i in items], "{:.0f}")
+            summary[key] = (f"last batch: goal reached in {goal} of episodes, mean steps {steps} "
+                            "(the seed: 'closer and closer to the goal, albeit very slowly')")
+        else:
+            summary[key] = (f"last-100 mean return {last} (the seed: complex learned Acrobot, simple did not)")
+    return summary
+
+
+def plot_nn(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    _curve_panel(axes[0], runs, "MountainCar-v0 velocity reward, simple", "simple (3 ReLU)", "darkblue",
+                 field="lengths")
+    axes[0].set_ylabel("steps to done (trailing 100-episode mean)")
+    axes[0].set_title("MountainCar-v0, reward = |velocity|", fontsize=10)
+    for key, color in (("CartPole-v1 complex", "orange"), ("CartPole-v1 simple", "crimson"),
+                       ("CartPole-v1 tuned (16 tanh, Adam, batches of 10)", "tab:blue")):
+        _curve_panel(axes[1], runs, key, key.replace("CartPole-v1 ", ""), color)
+    axes[1].axhline(475, color="gray", ls="--", lw=1)
+    axes[1].axvline(SEED_SOLVED_NN, color="gray", ls=":", lw=1)
+    axes[1].text(SEED_SOLVED_NN, 20, " seed solved\n (1601)", fontsize=8, color="gray")
+    axes[1].set_title("CartPole-v1", fontsize=10)
+    for key, color in (("Acrobot-v1 complex", "orange"), ("Acrobot-v1 simple", "darkolivegreen")):
+        _curve_panel(axes[2], runs, key, key.replace("Acrobot-v1 ", ""), color)
+    axes[2].set_title("Acrobot-v1", fontsize=10)
+    for ax in axes:
+        ax.set_xlabel("episode")
+        ax.legend(fontsize=8)
+    axes[1].set_ylabel("return (trailing 100-episode mean)")
+    fig.suptitle("Seed notebook: neural REINFORCE (RMSprop 0.1, batches of 200; median over seeds, min-max band)",
+                 fontsize=11)
+    fig.tight_layout()
+    return [save(fig, out_dir / "seed_pg_nn.png")]
+
+
+register(Experiment(
+    name="seed-pg-nn",
+    title="Seed notebook: neural policy-gradient agents (simple 3, complex 5-5) on MountainCar, CartPole, Acrobot",
+    chapter=13,
+    run=run_nn,
+    summarize=summarize_nn,
+    plot=plot_nn,
+    default_seeds=5,
+    description=(
+        "The seed's Keras REINFORCE re-done on sutton.nn: softmax MLPs with 3 or 5-5 ReLU units, RMSprop(0.1), "
+        "batches of 200 episodes, standardised returns weighting a cross-entropy; MountainCar with the velocity "
+        "reward (50 batches, gamma 0.9), CartPole-v1 (20 batches, gamma 0.9) and Acrobot-v1 (20 batches, gamma "
+        "0.99); plus this package's tuned setting on CartPole. Episodes to solve are compared with the seed's 1601."
+    ),
+))
