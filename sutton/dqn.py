@@ -32,7 +32,7 @@ import numpy as np
 from sutton.nn import MLP, SGD, Adam, RMSprop, huber_loss, mse_loss
 from sutton.policies import Schedule, as_schedule, linear_schedule
 
-__all__ = ["ReplayBuffer", "DQNAgent", "DQNResult", "dqn_targets", "dqn", "TUNED_CARTPOLE"]
+__all__ = ["ReplayBuffer", "DQNAgent", "DQNResult", "dqn_targets", "dqn"]
 
 #: The functions a student writes in ``python -m sutton exercise dqn``.
 EXERCISES = ("dqn_targets", "dqn")
@@ -332,10 +332,6 @@ def dqn_targets(
         choice = np.argmax(next_q_online, axis=1)
         next_value = next_q_target[np.arange(len(choice)), choice]
     return rewards + gamma * (1.0 - np.asarray(terminated, dtype=float)) * next_value
-
-
-#: Tuned defaults of :func:`dqn` for CartPole-v1 (also the function's defaults); see docs/dqn.md.
-TUNED_CARTPOLE: dict[str, Any] = {}
 
 
 _OPTIMIZERS = {"adam": Adam, "rmsprop": RMSprop, "sgd": SGD}

@@ -612,7 +612,25 @@ class Optimizer:
         self.t += 1
         for i, (p, g) in enumerate(zip(params, grads)):
             self._update(i, p, g)
+        if self.t % self._FLUSH_EVERY == 0:
+            self._flush_subnormals()
         return norm
+
+    _FLUSH_EVERY = 64
+
+    def _flush_subnormals(self) -> None:
+        """Set moments smaller than ``1e8 * tiny`` to zero (about 1e-30 in float32, 2e-300 in float64).
+
+        A weight whose gradient is exactly zero (a dead ReLU) has moments that shrink
+        geometrically and reach the subnormal range, where arithmetic is ~15x slower. Below
+        1e-30 they change no update by anything measurable, so zeroing them is harmless.
+        """
+        for slot in self._state[: self._moments()]:
+            for m in slot:
+                np.copyto(m, 0.0, where=np.abs(m) < np.finfo(m.dtype).tiny * 1e8)
+
+    def _moments(self) -> int:
+        return self._slots()
 
     def _update(self, i: int, p: np.ndarray, g: np.ndarray) -> None:
         raise NotImplementedError
@@ -701,6 +719,9 @@ class Adam(Optimizer):
 
     def _slots(self) -> int:
         return 3  # m, v and a scratch array (in-place arithmetic, no allocation per step)
+
+    def _moments(self) -> int:
+        return 2
 
     def _update(self, i: int, p: np.ndarray, g: np.ndarray) -> None:
         m, v, tmp = self._state[0][i], self._state[1][i], self._state[2][i]

@@ -479,3 +479,58 @@ def test_mountain_car_reward_systems_pay_what_the_seed_paid():
     assert set(MOUNTAIN_CAR_REWARD_SYSTEMS) == {"default", "distance from bottom", "1 for finish", "speed for finish", "velocity"}
     with pytest.raises(ValueError, match="choose one of"):
         mountain_car_reward(gym.make("MountainCar-v0"), "fast")
+
+
+# ---------------------------------------------------------------- the experiments' vector envs
+@pytest.mark.parametrize("env_id", ["MountainCar-v0", "Acrobot-v1"])
+def test_vector_envs_follow_gymnasiums_dynamics(env_id):
+    """From the same state, with the same actions, the numpy vector env steps exactly like gymnasium's env.
+
+    The seed experiments run on these vector envs for speed; they must be the same problem.
+    """
+    from sutton.experiments._vector_envs import AcrobotVectorEnv, MountainCarVectorEnv
+
+    rng = np.random.default_rng(0)
+    env = gym.make(env_id)
+    venv = (MountainCarVectorEnv if env_id == "MountainCar-v0" else AcrobotVectorEnv)(1)
+    for episode in range(3):
+        obs, _ = env.reset(seed=episode)
+        venv.reset(seed=episode)
+        venv.state = np.array(env.unwrapped.state, dtype=float)[None, :]
+        for t in range(120):
+            a = (2 if obs[1] >= 0 else 0) if env_id == "MountainCar-v0" else int(rng.integers(3))
+            obs, r, terminated, truncated, _ = env.step(a)
+            v_obs, v_r, v_terminated, v_truncated, _ = venv.step(np.array([a]))
+            np.testing.assert_allclose(v_obs[0], obs, rtol=0, atol=1e-6)
+            assert (v_r[0], v_terminated[0], v_truncated[0]) == (r, terminated, truncated)
+            if terminated or truncated:
+                break
+
+
+@pytest.mark.parametrize("system", MOUNTAIN_CAR_REWARD_SYSTEMS)
+def test_vector_mountain_car_pays_the_wrappers_rewards(system):
+    """The vector MountainCar's reward systems equal the single-env wrappers' on the same trajectory."""
+    from sutton.experiments._vector_envs import MountainCarVectorEnv
+
+    env = mountain_car_reward(gym.make("MountainCar-v0"), system)
+    venv = MountainCarVectorEnv(1, reward_system=system)
+    obs, _ = env.reset(seed=1)
+    venv.reset(seed=1)
+    venv.state = np.array(env.unwrapped.state, dtype=float)[None, :]
+    done = False
+    while not done:
+        a = 2 if obs[1] >= 0 else 0
+        obs, r, terminated, truncated, _ = env.step(a)
+        assert venv.step(np.array([a]))[1][0] == pytest.approx(r, abs=1e-6)
+        done = terminated or truncated
+    assert terminated
+
+
+@pytest.mark.parametrize("name", ["book-13.1-short-corridor", "book-13.2-reinforce-baseline", "seed-pg-mountaincar",
+                                  "seed-pg-linear", "seed-pg-nn"])
+def test_experiments_run_quickly_and_summarise(name, tmp_path):
+    """Each Chapter 13 experiment runs in its quick form for one seed and writes its summary and figures."""
+    from sutton.experiments import run_experiment
+
+    output = run_experiment(name, seeds=1, out=tmp_path, quick=True)
+    assert output.summary and all(path.exists() for path in output.files)

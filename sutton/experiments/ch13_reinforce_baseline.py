@@ -36,7 +36,9 @@ def run(seed: int, quick: bool) -> dict:
     env = short_corridor().to_env(max_episode_steps=MAX_EPISODE_STEPS)
     data: dict = {}
     for m, method in enumerate(METHODS):
-        entry = data[method] = {"sum": np.zeros(n_episodes), "sumsq": np.zeros(n_episodes), "n": 0, "final_p": [],
+        # Sums over this seed's runs, per episode (returns are integers: -steps); pooled in summarize.
+        entry = data[method] = {"sum": np.zeros(n_episodes, dtype=np.int64), "sumsq": np.zeros(n_episodes, dtype=np.int64),
+                                "n": 0, "final_p": [],
                                 "final_w": [], "truncated_episodes": 0, "runs_hitting_cap": 0}
         for r in progress(range(n_runs), desc=f"seed {seed} {method}"):
             rng = np.random.default_rng([seed, m, r])
@@ -46,11 +48,12 @@ def run(seed: int, quick: bool) -> dict:
             else:
                 result = reinforce_with_baseline(env, policy, LinearValue(bias_features()), ALPHA_THETA, ALPHA_W,
                                                  GAMMA, n_episodes, seed=rng)
-                entry["final_w"].append(float(result.w[0]))
-            entry["sum"] += result.episode_returns
-            entry["sumsq"] += result.episode_returns**2
+                entry["final_w"].append(round(float(result.w[0]), 6))
+            returns = result.episode_returns.astype(np.int64)
+            entry["sum"] += returns
+            entry["sumsq"] += returns**2
             entry["n"] += 1
-            entry["final_p"].append(p_right(policy.theta))
+            entry["final_p"].append(round(p_right(policy.theta), 6))
             truncated = int((~result.episode_terminated).sum())
             entry["truncated_episodes"] += truncated
             entry["runs_hitting_cap"] += int(truncated > 0)
@@ -59,8 +62,8 @@ def run(seed: int, quick: bool) -> dict:
 
 def _pooled(runs: list[dict], method: str) -> dict:
     n = sum(r[method]["n"] for r in runs)
-    mean = sum(np.asarray(r[method]["sum"]) for r in runs) / n
-    mean_sq = sum(np.asarray(r[method]["sumsq"]) for r in runs) / n
+    mean = sum(np.asarray(r[method]["sum"], dtype=float) for r in runs) / n
+    mean_sq = sum(np.asarray(r[method]["sumsq"], dtype=float) for r in runs) / n
     return {
         "n": n, "mean": mean, "se": np.sqrt(np.maximum(mean_sq - mean**2, 0.0) / max(n - 1, 1)),
         "final_p": np.concatenate([r[method]["final_p"] for r in runs]),

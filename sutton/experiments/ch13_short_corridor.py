@@ -12,7 +12,7 @@ Values the book does not give, chosen here:
   book's do;
 * every episode is capped at 1000 steps (a time limit). Without a cap a run whose policy has
   become almost deterministic never finishes its episode; no normal episode comes near the cap
-  (at pi(right) = 0.05 the mean length is 82), so a run that hits it is counted as "runaway".
+  (at pi(right) = 0.05 the mean length is 82), so the summary counts the runs that hit it.
 
 What we found, and why the figure has two panels. Applied literally, the box updates theta
 after *every step*, so within one long early episode (a few hundred steps, returns of several
@@ -88,9 +88,10 @@ def run(seed: int, quick: bool) -> dict:
     jobs = [(v, i, r) for v in VARIANTS for i in range(len(ALPHAS)) for r in range(n_runs)]
     for variant, i, r in progress(jobs, desc=f"seed {seed}"):
         key = f"{variant} {ALPHA_LABELS[i]}"
-        entry = data.setdefault(key, {"sum": np.zeros(n_episodes), "sumsq": np.zeros(n_episodes), "n": 0,
-                                      "sum_kept": np.zeros(n_episodes), "n_kept": 0, "final_p": [],
-                                      "runaway": 0, "truncated_episodes": 0})
+        # Sums over this seed's runs, per episode (returns are integers: -steps); the mean is pooled in summarize.
+        entry = data.setdefault(key, {"sum": np.zeros(n_episodes, dtype=np.int64), "n": 0,
+                                      "sum_kept": np.zeros(n_episodes, dtype=np.int64), "n_kept": 0, "final_p": [],
+                                      "hit_cap": 0, "truncated_episodes": 0})
         rng = np.random.default_rng([seed, i, r])
         policy = SoftmaxLinearPolicy(short_corridor_features(), theta=THETA_0)
         if variant == "box":
@@ -98,31 +99,28 @@ def run(seed: int, quick: bool) -> dict:
             returns, terminated = result.episode_returns, result.episode_terminated
         else:
             returns, terminated = reinforce_per_episode(env, policy, ALPHAS[i], GAMMA, n_episodes, rng)
+        returns = returns.astype(np.int64)
         entry["sum"] += returns
-        entry["sumsq"] += returns**2
         entry["n"] += 1
-        entry["final_p"].append(p_right(policy.theta))
+        entry["final_p"].append(round(p_right(policy.theta), 6))
         entry["truncated_episodes"] += int((~terminated).sum())
         if terminated.all():
             entry["sum_kept"] += returns
             entry["n_kept"] += 1
         else:
-            entry["runaway"] += 1
+            entry["hit_cap"] += 1
     return data
 
 
 def _pooled(runs: list[dict], key: str) -> dict:
     n = sum(r[key]["n"] for r in runs)
-    total = sum(np.asarray(r[key]["sum"]) for r in runs)
-    total_sq = sum(np.asarray(r[key]["sumsq"]) for r in runs)
+    total = sum(np.asarray(r[key]["sum"], dtype=float) for r in runs)
     n_kept = sum(r[key]["n_kept"] for r in runs)
-    kept = sum(np.asarray(r[key]["sum_kept"]) for r in runs)
-    mean = total / n
-    se = np.sqrt(np.maximum(total_sq / n - mean**2, 0.0) / max(n - 1, 1))
+    kept = sum(np.asarray(r[key]["sum_kept"], dtype=float) for r in runs)
     return {
-        "n": n, "mean": mean, "se": se, "n_kept": n_kept, "mean_kept": kept / n_kept if n_kept else None,
+        "n": n, "mean": total / n, "n_kept": n_kept, "mean_kept": kept / n_kept if n_kept else None,
         "final_p": np.concatenate([r[key]["final_p"] for r in runs]),
-        "runaway": sum(r[key]["runaway"] for r in runs),
+        "hit_cap": sum(r[key]["hit_cap"] for r in runs),
         "truncated_episodes": sum(r[key]["truncated_episodes"] for r in runs),
     }
 
@@ -142,9 +140,9 @@ def summarize(runs: list[dict], quick: bool) -> dict:
             f"episodes {len(mean) // 2 - 9}-{len(mean) // 2 + 10} {mean[len(mean) // 2 - 10:len(mean) // 2 + 10].mean():.1f}, "
             f"last 100 {mean[last].mean():.2f}; final pi(right) {pooled['final_p'].mean():.3f} "
             f"± {pooled['final_p'].std(ddof=1) if pooled['n'] > 1 else 0:.3f}; "
-            f"runaway runs {pooled['runaway']} ({pooled['truncated_episodes']} truncated episodes)"
+            f"runs that hit the {MAX_EPISODE_STEPS}-step cap {pooled['hit_cap']} ({pooled['truncated_episodes']} truncated episodes)"
         )
-        if pooled["runaway"] and pooled["mean_kept"] is not None:
+        if pooled["hit_cap"] and pooled["mean_kept"] is not None:
             summary[key] += f"; last 100 without them {pooled['mean_kept'][last].mean():.2f}"
     return summary
 
@@ -157,12 +155,12 @@ def plot(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
             pooled = _pooled(runs, f"{variant} {label}")
             x = np.arange(1, len(pooled["mean"]) + 1)
             name = f"α = {_tex(label)}"
-            if pooled["runaway"]:
+            if pooled["hit_cap"]:
                 name += f" (all {pooled['n']} runs)"
             ax.plot(x, pooled["mean"], color=colors[label], lw=1, label=name)
-            if pooled["runaway"] and pooled["mean_kept"] is not None:
+            if pooled["hit_cap"] and pooled["mean_kept"] is not None:
                 ax.plot(x, pooled["mean_kept"], color=colors[label], lw=1, ls=":",
-                        label=f"  without its {pooled['runaway']} runaway runs")
+                        label=f"  without the {pooled['hit_cap']} run(s) that hit the cap")
         ax.axhline(SHORT_CORRIDOR_OPTIMUM[1], color="gray", ls="--", lw=1, label="$v_*(s_0)$ = -11.66")
         ax.set_ylim(-90, -10)
         ax.set_xlabel("Episode")

@@ -254,7 +254,7 @@ def _plotter(env_name: str, title: str):
                 ax.set_title("after epsilon reaches 0 (zoom)", fontsize=10)
             else:
                 ax.set_title(title, fontsize=10)
-                ax.legend(fontsize=8, loc="lower right")
+                ax.legend(fontsize=8, loc="center right" if env_name == "cartpole" else "lower right")
         fig.tight_layout()
         return [save(fig, out_dir / f"{env_name}.png")]
 
@@ -264,10 +264,10 @@ def _plotter(env_name: str, title: str):
 _TITLES = {
     "taxi": "Seed notebook: tabular Q-learning on Taxi (Taxi-v2 then, Taxi-v4 now)",
     "mountaincar": "Seed notebook: tabular Q-learning on MountainCar-v0, bins 0.1 x 0.01",
-    "cartpole": "Seed notebook: tabular Q-learning on CartPole (v0 then, v1 now), bins 0.0001",
+    "cartpole": "Seed notebook: tabular Q-learning on CartPole (v0 then, v1 now): the seed's bins and coarse ones",
     "acrobot": "Seed notebook: tabular Q-learning on Acrobot-v1, bins 0.0001",
 }
-_DEFAULT_SEEDS = {"taxi": 5, "mountaincar": 3, "cartpole": 1, "acrobot": 1}
+_DEFAULT_SEEDS = {"taxi": 5, "mountaincar": 10, "cartpole": 1, "acrobot": 1}
 
 for _env_name, _title in _TITLES.items():
     _alpha, _gamma, _eps_mult, _episodes = HYPERPARAMETERS[_env_name]
