@@ -61,6 +61,8 @@ nav:
   - Chapter 4 (Dynamic programming): chapter4.md
   - Chapter 5 (Monte Carlo methods): chapter5.md
   - Chapter 6 (Temporal-difference learning): chapter6.md
+  - Chapter 13 (Policy gradient methods): chapter13.md
+  - Section 16.5 (DQN): dqn.md
   - Experiments: experiments.md
   - Exercises: exercises.md
   - Design: design.md
@@ -70,6 +72,9 @@ nav:
       - sutton.dp: api/dp.md
       - sutton.mc: api/mc.md
       - sutton.td: api/td.md
+      - sutton.nn: api/nn.md
+      - sutton.dqn: api/dqn.md
+      - sutton.pg: api/pg.md
       - sutton.policies: api/policies.md
       - sutton.wrappers: api/wrappers.md
       - sutton.experiments: api/experiments.md

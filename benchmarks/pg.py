@@ -195,10 +195,10 @@ def solve_table(n_seeds: int) -> None:
     settings = (
         ("seed linear, simple (lr 0.5, batches of 100)", SEED_SOLVED_LINEAR,
          lambda s: _linear_run("CartPole-v1", 0.5, 0.99, 150, False, s, False)),
-        ("sutton tuned linear (per-action, Adam, batches of 10)", SEED_SOLVED_LINEAR, lambda s: tuned_linear_cartpole(s)),
+        ("sutton tuned linear (batches of 20, lr 0.3, no gamma^t)", SEED_SOLVED_LINEAR, lambda s: tuned_linear_cartpole(s)),
         ("seed neural, complex 5-5 (RMSprop 0.1, batches of 200)", SEED_SOLVED_NN,
          lambda s: _nn_run("CartPole-v1", "complex", 0.9, 20, s, False)),
-        ("sutton tuned neural (16 tanh, Adam, batches of 10)", SEED_SOLVED_NN, lambda s: tuned_nn_cartpole(s)),
+        ("sutton tuned neural (16 tanh, Adam 0.02, batches of 20)", SEED_SOLVED_NN, lambda s: tuned_nn_cartpole(s)),
     )
     print(f"{'setting':58s} {'per seed':40s} {'median':>7s} {'seed':>6s} {'seconds':>8s}")
     for name, reference, fn in settings:

@@ -13,7 +13,17 @@ from sutton.dp import (
     q_from_v,
     value_iteration,
 )
+from sutton.dqn import DQNAgent, ReplayBuffer  # the function is sutton.dqn.dqn (the module keeps its name)
 from sutton.mc import first_visit_mc_prediction, mc_exploring_starts, on_policy_mc_control
+from sutton.nn import MLP
+from sutton.pg import (
+    LinearValue,
+    SoftmaxLinearPolicy,
+    SoftmaxMLPPolicy,
+    batch_reinforce,
+    reinforce,
+    reinforce_with_baseline,
+)
 from sutton.mdp import InvalidMDPError, TabularEnv, TabularMDP
 from sutton.policies import epsilon_greedy_action, epsilon_greedy_policy, greedy_policy
 from sutton.td import expected_sarsa, q_learning, sarsa, td0_prediction
@@ -38,6 +48,15 @@ __all__ = [
     "sarsa",
     "q_learning",
     "expected_sarsa",
+    "MLP",
+    "ReplayBuffer",
+    "DQNAgent",
+    "SoftmaxLinearPolicy",
+    "SoftmaxMLPPolicy",
+    "LinearValue",
+    "reinforce",
+    "reinforce_with_baseline",
+    "batch_reinforce",
     "greedy_policy",
     "epsilon_greedy_policy",
     "epsilon_greedy_action",

@@ -14,7 +14,7 @@ observation space and a ``Discrete`` action space works; others are refused with
 Speed. The loop steps ``env.unwrapped`` when the wrapper stack is only gymnasium's
 ``TimeLimit``/``OrderEnforcing``/``PassiveEnvChecker`` (``gym.make``'s default), counting the
 time limit itself so that truncation happens exactly where ``TimeLimit`` would put it; any
-other wrapper is stepped as given. The network's parameters are one contiguous vector, so an
+other wrapper is stepped as given, and resets always go through the whole stack. The network's parameters are one contiguous vector, so an
 Adam update is a handful of numpy calls whatever the number of layers.
 """
 
@@ -220,11 +220,12 @@ _PLAIN_WRAPPERS = (gym.wrappers.TimeLimit, gym.wrappers.OrderEnforcing, gym.wrap
 
 
 def _fast_env(env: gym.Env) -> tuple[gym.Env, int | None]:
-    """The env to step and the time limit to enforce ourselves.
+    """The env to step and the time limit to enforce ourselves (resets always go through ``env``).
 
     When every wrapper is one of ``gym.make``'s plain ones (TimeLimit, OrderEnforcing,
     PassiveEnvChecker), stepping ``env.unwrapped`` and counting TimeLimit's limit gives the
     same transitions without three Python calls per step; otherwise the env is used as given.
+    (:class:`sutton.td.FastEnv` does the same for the tabular chapters' Discrete spaces.)
     """
     inner, limit = env, None
     while isinstance(inner, gym.Wrapper):
@@ -259,7 +260,7 @@ def _greedy_returns(q: MLP, env: gym.Env, n_episodes: int, seed: int) -> np.ndar
     start = int(env.action_space.start)
     returns = np.zeros(n_episodes)
     for k in range(n_episodes):
-        obs, _ = step_env.reset(seed=seed if k == 0 else None)
+        obs, _ = env.reset(seed=seed if k == 0 else None)
         G, steps, done = 0.0, 0, False
         while not done:
             obs, reward, terminated, truncated, _ = step_env.step(start + int(np.argmax(q.predict(obs))))
@@ -434,10 +435,11 @@ def dqn(
         ValueError: a hyperparameter is out of range.
 
     Example:
-        >>> env = gym.make("CartPole-v1")
-        >>> result = dqn(env, total_steps=2000, learning_starts=500, seed=0)
-        >>> len(result.losses), result.episode_returns.sum() + 0 <= 2000
-        (1500, True)
+        >>> result = dqn(gym.make("CartPole-v1"), total_steps=2000, learning_starts=500, seed=0)
+        >>> result.total_steps, result.gradient_steps     # one gradient step per env step from step 500 on
+        (2000, 1501)
+        >>> result.act(np.zeros(4)) in (0, 1)
+        True
     """
     n_obs, n_actions, first_action = _check_spaces(env, "dqn")
     if eval_env is not None:
@@ -501,7 +503,7 @@ def dqn(
     clock = time.perf_counter()
 
     # 2. Start the first episode.
-    S, _ = step_env.reset(seed=env_seed)
+    S, _ = env.reset(seed=env_seed)
     G, steps_in_episode, t = 0.0, 0, 0
     while t < max_steps and len(episode_returns) < max_episodes:
         # 3. Choose A epsilon-greedily from Q(S, .), take it, store the transition.
@@ -566,7 +568,7 @@ def dqn(
                 Q_target.copy_from(Q, tau)
             if callback is not None and callback(_info("episode", t, episode_returns, agent, eps, None)):
                 break
-            S, _ = step_env.reset()
+            S, _ = env.reset()
             G, steps_in_episode = 0.0, 0
         if stop:
             break

@@ -928,7 +928,9 @@ def reinforce_with_baseline(
         A :class:`PolicyGradientResult` with ``value`` and ``w``.
 
     Raises:
-        TypeError, ValueError, FloatingPointError: as :func:`reinforce` (for either step size).
+        TypeError: as :func:`reinforce`, or a ``value`` without ``w``, ``value`` and ``grad``.
+        ValueError: as :func:`reinforce`, for either step size.
+        FloatingPointError: ``theta`` or ``w`` became infinite or NaN (a step size is too large).
 
     Example:
         >>> from sutton.models import short_corridor
@@ -1048,8 +1050,10 @@ def batch_reinforce(
         ``VectorEnv``, by sub-env within a round).
 
     Raises:
-        TypeError, ValueError, FloatingPointError: as :func:`reinforce`; also a bad
-        ``reduction``, ``batch_size``, or both/neither of ``alpha`` and ``optimizer``.
+        TypeError: as :func:`reinforce`, or an ``optimizer`` that is not a :class:`sutton.nn.Optimizer`.
+        ValueError: as :func:`reinforce`, or a bad ``reduction`` or ``batch_size``, or both of
+            ``alpha`` and ``optimizer``.
+        FloatingPointError: ``theta`` became infinite or NaN.
 
     Example:
         >>> env = gym.make_vec("CartPole-v1", num_envs=10, vectorization_mode="vector_entry_point")
@@ -1108,7 +1112,7 @@ def batch_reinforce(
         # e. The seed's random exploration of theta
         if exploration_noise:
             theta += rng.uniform(-exploration_noise, exploration_noise, size=theta.shape)
-        _check_finite(theta, "theta", len(lengths) * batch_size + batch_size - 1, "the step size",
+        _check_finite(theta, "theta", (batch + 1) * batch_size, "the step size",
                       alpha if optimizer is None else optimizer.lr)
         returns.append(ep_returns)
         lengths.append(ep_lengths)

@@ -206,7 +206,7 @@ class FastEnv:
     Only the first changes what a step returns, and only by setting ``truncated`` after
     ``max_episode_steps``; each layer costs about a microsecond per step. So ``step`` goes
     below those three and counts the time limit itself (``at_limit``); it also goes below
-    plain ``ObservationWrapper``\\ s (:class:`~sutton.wrappers.Discretize`) and applies their
+    plain observation wrappers (:class:`~sutton.wrappers.Discretize`) and applies their
     ``observation`` to what the inner env returns, which is all their ``step`` does. Any
     other wrapper (a reward wrapper, anything that overrides ``step``) is stepped as it is.
     ``reset`` always goes through the whole stack.

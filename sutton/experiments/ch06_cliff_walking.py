@@ -82,6 +82,8 @@ def summarize(runs: list[dict], quick: bool) -> dict:
         summary[f"{name}_greedy_path_length"] = len(path) - 1
         summary[f"{name}_greedy_path_share_of_runs"] = round(share, 3)
         summary[f"{name}_greedy_path_reaches_goal_share"] = round(reach, 3)
+        summary[f"{name}_greedy_path_via_top_row_share"] = round(
+            float(np.mean([r[f"{name}_path"][-1] == 47 and min(r[f"{name}_path"]) < COLS for r in runs])), 3)
         lengths_seen = Counter(len(r[f"{name}_path"]) - 1 if r[f"{name}_path"][-1] == 47 else "loops" for r in runs)
         summary[f"{name}_greedy_path_lengths"] = {str(k): round(v / len(runs), 3) for k, v in sorted(
             lengths_seen.items(), key=lambda kv: (kv[0] == "loops", kv[0] if kv[0] != "loops" else 0))}
@@ -103,12 +105,17 @@ def _draw_grid(ax: plt.Axes, runs: list[dict]) -> None:
     ax.text(11, 3, "G", ha="center", va="center", fontsize=12, fontweight="bold")
     ax.text(5.5, 3, "The Cliff", ha="center", va="center", fontsize=11, color="white")
     for name, color, offset, label in (("sarsa", "tab:blue", -0.12, "Sarsa"), ("q_learning", "tab:red", 0.12, "Q-learning")):
-        path, share, _ = _path_summary([r[f"{name}_path"] for r in runs])
+        paths = [r[f"{name}_path"] for r in runs]
+        for other in paths:  # every run's greedy path, faintly
+            if other[-1] == 47:
+                rows, cols = np.divmod(np.array(other), COLS)
+                ax.plot(cols, rows + offset, color=color, lw=1, alpha=min(1.0, 3.0 / len(runs)))
+        path, share, reach = _path_summary(paths)
         rows, cols = np.divmod(np.array(path), COLS)
         ax.plot(cols, rows + offset, color=color, lw=2.5, marker="o", ms=3,
-                label=f"{label}: {len(path) - 1} steps ({share:.0%} of runs)")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=2, fontsize=9, frameon=False)
-    ax.set_title("Greedy paths learned (most common over runs)", fontsize=10)
+                label=f"{label}: {len(path) - 1} steps (this path: {share:.0%} of runs; reach the goal: {reach:.0%})")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=1, fontsize=9, frameon=False)
+    ax.set_title("Greedy paths after 500 episodes: most common (thick) and every run's (faint)", fontsize=10)
 
 
 def plot(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:

@@ -49,7 +49,6 @@ from sutton.pg import (
     general_features,
     mountain_car_2d_features,
     mountain_car_velocity_features,
-    per_action_features,
 )
 
 #: The seed's episode counts per batch: 100 for its linear agents, 200 for its Keras agents.
@@ -213,9 +212,10 @@ register(Experiment(
 # ============================================================================ seed-pg-linear
 #: The seed's calls of its general linear agent: (env, lr, gamma, batches of 100).
 LINEAR_RUNS = (("CartPole-v1", 0.5, 0.99, 150), ("Acrobot-v1", 0.1, 0.99, 50))
-#: This package's tuned linear setting for CartPole: a weight vector and a bias per action,
-#: batches of 10 episodes, Adam on the mean gradient (see the Chapter 13 page).
-TUNED_LINEAR = dict(batch=10, n_batches=300, lr=0.05, gamma=0.99)
+#: This package's tuned linear setting for CartPole: the seed's features and summed ascent, but
+#: batches of 20 episodes, lr 0.3 and no gamma^t factor (late steps count as much as early ones).
+TUNED_LINEAR = dict(batch=20, n_batches=150, lr=0.3, gamma=0.99)
+TUNED_LINEAR_LABEL = "CartPole-v1 tuned (batches of 20, lr 0.3, no gamma^t)"
 
 
 def _linear_run(env_id: str, lr: float, gamma: float, n_batches: int, quadratic: bool, seed: int, quick: bool) -> dict:
@@ -232,12 +232,12 @@ def _linear_run(env_id: str, lr: float, gamma: float, n_batches: int, quadratic:
 
 
 def tuned_linear_cartpole(seed: int, quick: bool = False, n_batches: int | None = None) -> dict:
-    """This package's tuned linear REINFORCE on CartPole-v1 (per-action weights and bias, batches of 10, Adam)."""
+    """This package's tuned linear REINFORCE on CartPole-v1: the seed's agent with batches of 20, lr 0.3, no gamma^t."""
     s = TUNED_LINEAR
     n_batches = 5 if quick else (n_batches or s["n_batches"])
-    policy = SoftmaxLinearPolicy(per_action_features(4, 2))
-    result = batch_reinforce(_cartpole(s["batch"]), policy, None, s["gamma"], n_batches, s["batch"],
-                             reduction="mean", optimizer=Adam(s["lr"]), seed=seed)
+    policy = SoftmaxLinearPolicy(general_features(4, 2))
+    result = batch_reinforce(_cartpole(s["batch"]), policy, s["lr"], s["gamma"], n_batches, s["batch"],
+                             discount_gradient=False, seed=seed)
     return {"returns": result.episode_returns, "theta": result.theta, "solved": solved_episode(result.episode_returns)}
 
 
@@ -247,7 +247,7 @@ def run_linear(seed: int, quick: bool) -> dict:
         for quadratic in (False, True):
             out[f"{env_id} {'quadratic' if quadratic else 'simple'}"] = _linear_run(env_id, lr, gamma, n_batches,
                                                                                     quadratic, seed, quick)
-    out["CartPole-v1 tuned (per-action, Adam, batches of 10)"] = tuned_linear_cartpole(seed, quick)
+    out[TUNED_LINEAR_LABEL] = tuned_linear_cartpole(seed, quick)
     return out
 
 
@@ -267,7 +267,7 @@ def summarize_linear(runs: list[dict], quick: bool) -> dict:
 def plot_linear(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
     for key, color in (("CartPole-v1 simple", "crimson"), ("CartPole-v1 quadratic", "orange"),
-                       ("CartPole-v1 tuned (per-action, Adam, batches of 10)", "tab:blue")):
+                       (TUNED_LINEAR_LABEL, "tab:blue")):
         _curve_panel(left, runs, key, key.replace("CartPole-v1 ", ""), color)
     left.axhline(475, color="gray", ls="--", lw=1)
     left.axvline(SEED_SOLVED_LINEAR, color="gray", ls=":", lw=1)
@@ -314,8 +314,9 @@ NN_RUNS = (
     ("Acrobot-v1 simple", "Acrobot-v1", "simple", 0.99, 20),
 )
 NN_LR = 0.1
-#: This package's tuned neural setting for CartPole: 16 tanh units, batches of 10, Adam.
-TUNED_NN = dict(hidden=(16,), activation="tanh", batch=10, n_batches=300, lr=0.02, gamma=0.99)
+#: This package's tuned neural setting for CartPole: 16 tanh units, batches of 20, Adam(0.02), gamma 0.99.
+TUNED_NN = dict(hidden=(16,), activation="tanh", batch=20, n_batches=150, lr=0.02, gamma=0.99)
+TUNED_NN_LABEL = "CartPole-v1 tuned (16 tanh, Adam 0.02, batches of 20, gamma 0.99)"
 
 
 def _nn_run(env_id: str, network: str, gamma: float, n_batches: int, seed: int, quick: bool) -> dict:
@@ -338,12 +339,12 @@ def _nn_run(env_id: str, network: str, gamma: float, n_batches: int, seed: int, 
 
 
 def tuned_nn_cartpole(seed: int, quick: bool = False, n_batches: int | None = None) -> dict:
-    """This package's tuned neural REINFORCE on CartPole-v1 (16 tanh units, batches of 10, Adam 0.02)."""
+    """This package's tuned neural REINFORCE on CartPole-v1 (16 tanh units, batches of 20, Adam 0.02, gamma 0.99)."""
     s = TUNED_NN
     n_batches = 5 if quick else (n_batches or s["n_batches"])
     policy = SoftmaxMLPPolicy(4, 2, hidden=s["hidden"], activation=s["activation"], seed=np.random.default_rng([seed, 1]))
     result = batch_reinforce(_cartpole(s["batch"]), policy, None, s["gamma"], n_batches, s["batch"],
-                             reduction="mean", optimizer=Adam(s["lr"]), seed=seed)
+                             reduction="mean", discount_gradient=False, optimizer=Adam(s["lr"]), seed=seed)
     return {"returns": result.episode_returns, "lengths": result.episode_lengths,
             "solved": solved_episode(result.episode_returns)}
 
@@ -352,7 +353,7 @@ def run_nn(seed: int, quick: bool) -> dict:
     out = {}
     for label, env_id, network, gamma, n_batches in progress(NN_RUNS, desc=f"seed {seed}"):
         out[label] = _nn_run(env_id, network, gamma, n_batches, seed, quick)
-    out["CartPole-v1 tuned (16 tanh, Adam, batches of 10)"] = tuned_nn_cartpole(seed, quick)
+    out[TUNED_NN_LABEL] = tuned_nn_cartpole(seed, quick)
     return out
 
 
@@ -381,7 +382,7 @@ def plot_nn(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
     axes[0].set_ylabel("steps to done (trailing 100-episode mean)")
     axes[0].set_title("MountainCar-v0, reward = |velocity|", fontsize=10)
     for key, color in (("CartPole-v1 complex", "orange"), ("CartPole-v1 simple", "crimson"),
-                       ("CartPole-v1 tuned (16 tanh, Adam, batches of 10)", "tab:blue")):
+                       (TUNED_NN_LABEL, "tab:blue")):
         _curve_panel(axes[1], runs, key, key.replace("CartPole-v1 ", ""), color)
     axes[1].axhline(475, color="gray", ls="--", lw=1)
     axes[1].axvline(SEED_SOLVED_NN, color="gray", ls=":", lw=1)

@@ -187,7 +187,8 @@ def _runner(env_name: str):
             if model is not None:
                 mdp = model()
                 solution = value_iteration(mdp, gamma=1.0, theta=1e-10, in_place=False)
-                data["greedy_value"] = start_value(mdp, result.policy, solution.policy)
+                value = start_value(mdp, result.policy, solution.policy)
+                data["greedy_value"] = value if np.isfinite(value) else None  # None: loops from some start (JSON has no -inf)
                 data["optimum"] = float(mdp.initial @ solution.V)
             out[variant] = data
         return out
@@ -210,7 +211,7 @@ def _summarizer(env_name: str):
                 observations = np.mean([d["steps"] + d["episodes"] for d in per_seed])  # every step and reset
                 entry["new_cell_share_of_observations"] = round(float(cells / observations), 4)
             if "greedy_value" in per_seed[0]:
-                values = [d["greedy_value"] for d in per_seed]
+                values = [-np.inf if d["greedy_value"] is None else d["greedy_value"] for d in per_seed]
                 entry["greedy_policy_exact_value"] = _mean_and_range(values)
                 entry["optimum"] = round(per_seed[0]["optimum"], 4)
             summary[variant] = entry
