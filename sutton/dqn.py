@@ -62,7 +62,12 @@ class ReplayBuffer:
     """
 
     def __init__(
-        self, capacity: int, obs_shape: Sequence[int], seed: int | np.random.Generator | None = None, dtype=np.float64
+        self,
+        capacity: int,
+        obs_shape: Sequence[int],
+        seed: int | np.random.Generator | None = None,
+        dtype: type | np.dtype = np.float64,
+
     ) -> None:
         if int(capacity) < 1:
             raise ValueError(f"capacity must be at least 1, got {capacity}")
@@ -342,16 +347,16 @@ _OPTIMIZERS = {"adam": Adam, "rmsprop": RMSprop, "sgd": SGD}
 def dqn(
     env: gym.Env,
     hidden: Sequence[int] = (64, 64),
-    lr: float | Schedule = 1e-3,
+    lr: float | Schedule | None = None,
     gamma: float = 0.99,
     batch_size: int = 64,
     buffer_size: int = 50_000,
     learning_starts: int = 1000,
     train_freq: int = 1,
     gradient_steps: int = 1,
-    target_update_interval: int | str = 500,
+    target_update_interval: int | str = 1,
     epsilon: float | Schedule | None = None,
-    double: bool = False,
+    double: bool = True,
     loss: str = "huber",
     total_steps: int | None = None,
     n_episodes: int | None = None,
@@ -359,15 +364,15 @@ def dqn(
     eval_env: gym.Env | None = None,
     callback: Callable[[dict], bool | None] | None = None,
     *,
-    tau: float = 1.0,
-    n_step: int = 1,
+    tau: float = 0.005,
+    n_step: int = 3,
     max_grad_norm: float | None = 10.0,
     optimizer: str = "adam",
     activation: str = "relu",
     init: str | None = None,
     eval_interval: int = 2500,
     eval_episodes: int = 10,
-    dtype=np.float64,
+    dtype: type | np.dtype = np.float32,
 ) -> DQNResult:
     """§16.5, deep Q-learning with experience replay and a target network (Mnih et al. 2015).
 
@@ -390,10 +395,18 @@ def dqn(
     breaks the correlation of successive samples, the frozen target network keeps the
     regression target from chasing itself, and the Huber loss clips large TD errors.
 
+    The defaults are this package's tuned settings for CartPole-v1 (docs/dqn.md): Double DQN,
+    3-step returns, a soft target update (``tau = 0.005`` every step), Adam with a learning
+    rate annealed linearly from 2e-3 to 0 over the budget, epsilon annealed from 1 to 0.05
+    over 5,000 steps, a 64x64 ReLU network in float32. ``double=False, n_step=1,
+    target_update_interval=C, tau=1`` is the paper's DQN.
+
     Args:
         env: a gymnasium env with a 1-D Box observation and a Discrete action space.
         hidden: widths of the hidden layers of the Q-network.
-        lr: Adam's step size, or a schedule ``lr(t)`` of the env step t.
+        lr: the optimiser's step size, or a schedule ``lr(t)`` of the env step t; default
+            ``linear_schedule(2e-3, 0, total_steps)``, or a constant 2e-3 when the budget is
+            only in episodes.
         gamma: discount rate in [0, 1].
         batch_size: transitions per minibatch.
         buffer_size: replay capacity N.
@@ -402,8 +415,8 @@ def dqn(
         gradient_steps: gradient steps per training phase.
         target_update_interval: C, env steps between target updates, or ``"episode"`` to
             update at the end of every episode (the seed notebook's rule).
-        epsilon: exploration rate, a constant or a schedule ``epsilon(t)``; default
-            ``linear_schedule(1.0, 0.05, 10_000)``.
+        epsilon: exploration rate, a constant or a schedule ``epsilon(t)`` of the env step;
+            default ``linear_schedule(1.0, 0.05, 5_000)``.
         double: use Double DQN targets.
         loss: ``"huber"`` (Mnih et al.'s error clipping) or ``"mse"``.
         total_steps: budget in env steps (default 50,000 when ``n_episodes`` is not given).
@@ -416,7 +429,8 @@ def dqn(
             finished), ``episode_return`` (the last one), ``episode_returns`` (all so far),
             ``agent``, ``epsilon``, ``eval_returns`` (this evaluation's returns, else None).
             Return True to stop training.
-        tau: target update ``theta_minus <- tau theta + (1 - tau) theta_minus`` (1 = copy).
+        tau: target update ``theta_minus <- tau theta + (1 - tau) theta_minus`` (1 = copy),
+            done every ``target_update_interval`` steps.
         n_step: learn from n-step returns (§7.1, "multi-step" of Rainbow): the target sums n
             rewards before bootstrapping with ``gamma**n``; 1 is the book's one-step DQN.
         max_grad_norm: clip the gradient to this global norm (None: no clipping).
@@ -472,7 +486,9 @@ def dqn(
         raise ValueError(f"n_episodes must be at least 1, got {n_episodes}")
     max_steps = np.iinfo(np.int64).max if total_steps is None else int(total_steps)
     max_episodes = np.iinfo(np.int64).max if n_episodes is None else int(n_episodes)
-    epsilon = as_schedule(linear_schedule(1.0, 0.05, 10_000) if epsilon is None else epsilon)
+    epsilon = as_schedule(linear_schedule(1.0, 0.05, 5_000) if epsilon is None else epsilon)
+    if lr is None:
+        lr = 2e-3 if total_steps is None else linear_schedule(2e-3, 0.0, total_steps)
     lr_schedule = as_schedule(lr)
     loss_fn = huber_loss if loss == "huber" else mse_loss
     per_episode_target = target_update_interval == "episode"

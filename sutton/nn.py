@@ -703,7 +703,7 @@ class Adam(Optimizer):
         >>> opt = Adam(lr=0.1)
         >>> for _ in range(300):
         ...     _ = opt.step(x, [2 * x[0]])                # minimise x**2
-        >>> bool(abs(x[0][0]) < 1e-2)
+        >>> bool(np.abs(x[0]).max() < 1e-2)
         True
     """
 

@@ -126,8 +126,8 @@ def test_dqn_learns_q_star_on_a_chain(impl, double):
     Q_star = q_from_v(mdp, value_iteration(mdp, gamma, theta=1e-12).V, gamma)
     result = impl.dqn(
         one_hot_env(mdp, max_episode_steps=20), hidden=(32,), lr=3e-3, gamma=gamma, batch_size=64,
-        buffer_size=5000, learning_starts=200, target_update_interval=100, epsilon=1.0, double=double,
-        loss="mse", total_steps=4000, seed=0,
+        buffer_size=5000, learning_starts=200, target_update_interval=100, tau=1.0, n_step=1, epsilon=1.0,
+        double=double, loss="mse", total_steps=4000, seed=0,
     )
     Q = result.q_network.predict(np.eye(mdp.n_states))
     non_terminal = ~mdp.terminal
@@ -147,7 +147,7 @@ def test_dqn_bootstraps_on_truncation(impl, n_step):
     for env in (one_hot_env(loop, 5),  # TabularEnv's own truncation
                 gym.wrappers.TimeLimit(gym.wrappers.FlattenObservation(loop.to_env()), 5)):  # gymnasium's TimeLimit
         result = impl.dqn(env, hidden=(8,), lr=1e-2, gamma=0.5, batch_size=32, buffer_size=1000, learning_starts=100,
-                          target_update_interval=20, epsilon=1.0, loss="mse", total_steps=2000, seed=0,
+                          target_update_interval=20, tau=1.0, epsilon=1.0, loss="mse", total_steps=2000, seed=0,
                           n_step=n_step)
         assert np.all(result.episode_lengths == 5)
         np.testing.assert_allclose(result.q_network.predict(np.ones(1)), 2.0, atol=0.03)

@@ -58,6 +58,7 @@ ENVS = {
 }
 EVAL_EPISODES = 100
 QUICK_EPISODES = 6
+QUICK_STEPS = 600
 VARIANTS = ("seed", "tuned")
 
 
@@ -76,8 +77,10 @@ def _train(key: str, variant: str, seed: int, quick: bool) -> dict:
             kwargs["learning_starts"] = 200
     else:
         kwargs = dict(learning_starts=200) if quick else {}
+    if quick:
+        kwargs["total_steps"] = QUICK_STEPS
     result = dqn(env, n_episodes=episodes, seed=seed, callback=_stop_rule, **kwargs)
-    eval_returns = result.evaluate(gym.make(spec["env_id"]), n_episodes=2 if quick else EVAL_EPISODES, seed=10_000 + seed)
+    eval_returns = result.evaluate(gym.make(spec["env_id"]), n_episodes=1 if quick else EVAL_EPISODES, seed=10_000 + seed)
     return {
         "episode_returns": result.episode_returns,
         "episode_lengths": result.episode_lengths,
@@ -161,13 +164,8 @@ def _make_plot(key: str):
             for i, c in enumerate(curves):
                 padded[i, : len(c)] = c
             episodes = np.arange(1, n + 1)
-            with np.errstate(all="ignore"):
-                import warnings
-
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    median = np.nanmedian(padded, axis=0)
-                    lo, hi = np.nanmin(padded, axis=0), np.nanmax(padded, axis=0)
+            median = np.nanmedian(padded, axis=0)  # no all-NaN columns: the longest run covers every episode
+            lo, hi = np.nanmin(padded, axis=0), np.nanmax(padded, axis=0)
             ax.plot(episodes, median, color=colours[variant], label=labels[variant] + " (median)")
             ax.fill_between(episodes, lo, hi, color=colours[variant], alpha=0.2, linewidth=0)
         if key == "cartpole":

@@ -271,7 +271,7 @@ def plot_linear(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
         _curve_panel(left, runs, key, key.replace("CartPole-v1 ", ""), color)
     left.axhline(475, color="gray", ls="--", lw=1)
     left.axvline(SEED_SOLVED_LINEAR, color="gray", ls=":", lw=1)
-    left.text(SEED_SOLVED_LINEAR, 20, " seed solved\n (2398)", fontsize=8, color="gray")
+    left.text(SEED_SOLVED_LINEAR, 300, " the seed\n solved at\n 2398", fontsize=8, color="gray")
     left.set_title("CartPole-v1, general linear agent", fontsize=10)
     for key, color in (("Acrobot-v1 simple", "crimson"), ("Acrobot-v1 quadratic", "orange")):
         _curve_panel(right, runs, key, key.replace("Acrobot-v1 ", ""), color)
@@ -279,7 +279,8 @@ def plot_linear(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
     for ax in (left, right):
         ax.set_xlabel("episode")
         ax.set_ylabel("return (trailing 100-episode mean)")
-        ax.legend(fontsize=8)
+    left.legend(fontsize=8, loc="lower right")
+    right.legend(fontsize=8, loc="center right")
     fig.suptitle("Seed notebook: linear REINFORCE (median over seeds, min-max band)", fontsize=11)
     fig.tight_layout()
     return [save(fig, out_dir / "seed_pg_linear.png")]
@@ -386,7 +387,7 @@ def plot_nn(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
         _curve_panel(axes[1], runs, key, key.replace("CartPole-v1 ", ""), color)
     axes[1].axhline(475, color="gray", ls="--", lw=1)
     axes[1].axvline(SEED_SOLVED_NN, color="gray", ls=":", lw=1)
-    axes[1].text(SEED_SOLVED_NN, 20, " seed solved\n (1601)", fontsize=8, color="gray")
+    axes[1].text(SEED_SOLVED_NN, 300, " the seed\n solved at\n 1601", fontsize=8, color="gray")
     axes[1].set_title("CartPole-v1", fontsize=10)
     for key, color in (("Acrobot-v1 complex", "orange"), ("Acrobot-v1 simple", "darkolivegreen")):
         _curve_panel(axes[2], runs, key, key.replace("Acrobot-v1 ", ""), color)
