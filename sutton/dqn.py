@@ -67,7 +67,6 @@ class ReplayBuffer:
         obs_shape: Sequence[int],
         seed: int | np.random.Generator | None = None,
         dtype: type | np.dtype = np.float64,
-
     ) -> None:
         if int(capacity) < 1:
             raise ValueError(f"capacity must be at least 1, got {capacity}")

@@ -159,15 +159,13 @@ def _make_plot(key: str):
         for variant in VARIANTS:
             curves = [_smooth(r[variant]["episode_returns"]) for r in runs]
             n = max(len(c) for c in curves)
-            # Runs that met the stop rule end early: they are left out of the band from then on.
-            padded = np.full((len(curves), n), np.nan)
-            for i, c in enumerate(curves):
-                padded[i, : len(c)] = c
+            # A run that met the stop rule ended early; it holds its last average from then on.
+            held = np.array([np.concatenate([c, np.full(n - len(c), c[-1])]) for c in curves])
             episodes = np.arange(1, n + 1)
-            median = np.nanmedian(padded, axis=0)  # no all-NaN columns: the longest run covers every episode
-            lo, hi = np.nanmin(padded, axis=0), np.nanmax(padded, axis=0)
-            ax.plot(episodes, median, color=colours[variant], label=labels[variant] + " (median)")
-            ax.fill_between(episodes, lo, hi, color=colours[variant], alpha=0.2, linewidth=0)
+            for c in curves:
+                ax.plot(np.arange(1, len(c) + 1), c, color=colours[variant], alpha=0.3, linewidth=0.7)
+            ax.plot(episodes, np.median(held, axis=0), color=colours[variant], linewidth=2,
+                    label=labels[variant] + ": median over seeds")
         if key == "cartpole":
             ax.axhline(475, color="grey", linestyle=":", linewidth=1)
         else:
@@ -175,7 +173,7 @@ def _make_plot(key: str):
                 ax.axhline(-steps, color="grey", linestyle=":", linewidth=1)
         ax.set_xlabel("episode")
         ax.set_ylabel("return (moving average of 10 episodes)")
-        ax.set_title(f"DQN on {spec['env_id']}: {len(runs)} seeds, band = min to max")
+        ax.set_title(f"DQN on {spec['env_id']}: {len(runs)} seeds (thin lines), median (thick)", fontsize=10)
         ax.legend(loc="best", fontsize=8)
         fig.tight_layout()
         path = out_dir / f"seed-dqn-{key}.png"

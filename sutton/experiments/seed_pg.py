@@ -317,7 +317,7 @@ NN_RUNS = (
 NN_LR = 0.1
 #: This package's tuned neural setting for CartPole: 16 tanh units, batches of 20, Adam(0.02), gamma 0.99.
 TUNED_NN = dict(hidden=(16,), activation="tanh", batch=20, n_batches=150, lr=0.02, gamma=0.99)
-TUNED_NN_LABEL = "CartPole-v1 tuned (16 tanh, Adam 0.02, batches of 20, gamma 0.99)"
+TUNED_NN_LABEL = "CartPole-v1 tuned (16 tanh, Adam, batches of 20)"
 
 
 def _nn_run(env_id: str, network: str, gamma: float, n_batches: int, seed: int, quick: bool) -> dict:
@@ -367,9 +367,12 @@ def summarize_nn(runs: list[dict], quick: bool) -> dict:
             summary[key] = (f"solved at episode {_spread([i['solved'] for i in items])} "
                             f"(seed: {SEED_SOLVED_NN} with 'complex'); last-100 mean return {last}")
         elif key.startswith("MountainCar"):
+            first = _spread([float(np.mean(i["returns"][:200])) for i in items], "{:.2f}")
+            final = _spread([float(np.mean(i["returns"][-200:])) for i in items], "{:.2f}")
             goal = _spread([float(np.mean(i["goal"][-200:])) for i in items], "{:.0%}")
             steps = _spread([float(np.mean(i["lengths"][-200:])) for i in items], "{:.0f}")
-            summary[key] = (f"last batch: goal reached in {goal} of episodes, mean steps {steps} "
+            summary[key] = (f"score (sum of |velocity|) first batch {first}, last batch {final}; last batch: goal "
+                            f"reached in {goal} of episodes, mean steps {steps} "
                             "(the seed: 'closer and closer to the goal, albeit very slowly')")
         else:
             summary[key] = (f"last-100 mean return {last} (the seed: complex learned Acrobot, simple did not)")
@@ -378,9 +381,8 @@ def summarize_nn(runs: list[dict], quick: bool) -> dict:
 
 def plot_nn(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
-    _curve_panel(axes[0], runs, "MountainCar-v0 velocity reward, simple", "simple (3 ReLU)", "darkblue",
-                 field="lengths")
-    axes[0].set_ylabel("steps to done (trailing 100-episode mean)")
+    _curve_panel(axes[0], runs, "MountainCar-v0 velocity reward, simple", "simple (3 ReLU)", "darkblue")
+    axes[0].set_ylabel("score = sum of |velocity| (trailing 100-episode mean)")
     axes[0].set_title("MountainCar-v0, reward = |velocity|", fontsize=10)
     for key, color in (("CartPole-v1 complex", "orange"), ("CartPole-v1 simple", "crimson"),
                        (TUNED_NN_LABEL, "tab:blue")):
@@ -392,9 +394,9 @@ def plot_nn(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
     for key, color in (("Acrobot-v1 complex", "orange"), ("Acrobot-v1 simple", "darkolivegreen")):
         _curve_panel(axes[2], runs, key, key.replace("Acrobot-v1 ", ""), color)
     axes[2].set_title("Acrobot-v1", fontsize=10)
-    for ax in axes:
+    for ax, loc in zip(axes, ("lower right", "lower right", "center right")):
         ax.set_xlabel("episode")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc=loc)
     axes[1].set_ylabel("return (trailing 100-episode mean)")
     fig.suptitle("Seed notebook: neural REINFORCE (RMSprop 0.1, batches of 200; median over seeds, min-max band)",
                  fontsize=11)
