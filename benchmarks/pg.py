@@ -198,7 +198,7 @@ def solve_table(n_seeds: int) -> None:
         ("sutton tuned linear (batches of 20, lr 0.3, no gamma^t)", SEED_SOLVED_LINEAR, lambda s: tuned_linear_cartpole(s)),
         ("seed neural, complex 5-5 (RMSprop 0.1, batches of 200)", SEED_SOLVED_NN,
          lambda s: _nn_run("CartPole-v1", "complex", 0.9, 20, s, False)),
-        ("sutton tuned neural (16 tanh, Adam 0.02, batches of 20)", SEED_SOLVED_NN, lambda s: tuned_nn_cartpole(s)),
+        ("sutton tuned neural (16 tanh, Adam 0.02, batches of 10)", SEED_SOLVED_NN, lambda s: tuned_nn_cartpole(s)),
     )
     print(f"{'setting':58s} {'per seed':40s} {'median':>7s} {'seed':>6s} {'seconds':>8s}")
     for name, reference, fn in settings:

@@ -17,10 +17,10 @@ Values the book does not give, chosen here:
 What we found, and why the figure has two panels. Applied literally, the box updates theta
 after *every step*, so within one long early episode (a few hundred steps, returns of several
 hundred) the steps that went left keep raising pi(right) and each raise makes the next one
-larger. With alpha = 2^-12 about 6 runs in 100 run away to pi(right) ≈ 1 within their first
-ten episodes, after which episodes only end at the cap and the gradient (proportional to
-1 - pi(right)) is too small to recover. Panel (a) shows that, with the mean over the other
-runs dotted. Panel (b) holds theta fixed during each episode and applies the summed update at
+larger. With alpha = 2^-12, 4 runs in 100 (6 with another set of seeds) run away to
+pi(right) ≈ 1 within their first ten episodes, after which episodes only end at the cap and
+the gradient (proportional to 1 - pi(right)) is too small to recover. Panel (a) shows that,
+with the mean over the other runs dotted. Panel (b) holds theta fixed during each episode and applies the summed update at
 its end (the same expected step, :func:`sutton.pg.policy_gradient_estimate`): no run runs
 away and all three step sizes give the book's picture. (A well-known reproduction of this
 figure instead clips pi(right) to [0.05, 0.95].)
@@ -109,6 +109,9 @@ def run(seed: int, quick: bool) -> dict:
             entry["n_kept"] += 1
         else:
             entry["hit_cap"] += 1
+    for entry in data.values():
+        if entry["n_kept"] == entry["n"]:
+            entry["sum_kept"] = None  # the same as "sum": not stored twice
     return data
 
 
@@ -116,7 +119,7 @@ def _pooled(runs: list[dict], key: str) -> dict:
     n = sum(r[key]["n"] for r in runs)
     total = sum(np.asarray(r[key]["sum"], dtype=float) for r in runs)
     n_kept = sum(r[key]["n_kept"] for r in runs)
-    kept = sum(np.asarray(r[key]["sum_kept"], dtype=float) for r in runs)
+    kept = sum(np.asarray(r[key]["sum"] if r[key]["sum_kept"] is None else r[key]["sum_kept"], dtype=float) for r in runs)
     return {
         "n": n, "mean": total / n, "n_kept": n_kept, "mean_kept": kept / n_kept if n_kept else None,
         "final_p": np.concatenate([r[key]["final_p"] for r in runs]),

@@ -9,14 +9,19 @@ episodes averaged above 490 (which only CartPole can reach). Its claims: CartPol
 results in the mid-hundreds", MountainCar "consistently reaching the goal in under 120 steps",
 Acrobot "consistently ... under 100 steps, often around 75".
 
-Each seed runs both variants for the seed's number of episodes with the same stop rule, then
-evaluates the final network greedily for 100 episodes on a separate env.
+Each seed runs three variants for the seed's number of episodes with the same stop rule, then
+evaluates the final network greedily for 100 episodes on a separate env:
 
-Deviations from the seed: gymnasium instead of gym 0.x, and therefore bootstrapping on
-time-limit truncation (the seed's ``done`` treated the time limit as a terminal state); the
-MSE is taken on the chosen action's Q-value only (Keras averaged it over all actions with
-zero error on the others, a factor 1/|A| in the gradient that Adam's normalisation cancels);
-minibatches are drawn with replacement.
+* ``seed``: the seed's hyperparameters, with gymnasium's semantics (a time-limit cut is not
+  terminal, its target bootstraps);
+* ``seed_done``: the same, with the seed's own semantics: gym 0.x reported the time limit as
+  ``done``, which the seed treated as a terminal state (:class:`TimeLimitAsTerminal`);
+* ``tuned``: :func:`sutton.dqn.dqn`'s defaults (its 64x64 network, not the seed's width).
+
+Other deviations from the seed: the MSE is taken on the chosen action's Q-value only (Keras
+averaged it over all actions with zero error on the others, a factor 1/|A| in the gradient
+that Adam's normalisation cancels); minibatches are drawn with replacement; Adam's epsilon is
+1e-8 (Keras: 1e-7).
 """
 
 from __future__ import annotations
@@ -59,7 +64,22 @@ ENVS = {
 EVAL_EPISODES = 100
 QUICK_EPISODES = 6
 QUICK_STEPS = 600
-VARIANTS = ("seed", "tuned")
+VARIANTS = ("seed", "seed_done", "tuned")
+NAMES = {"seed": "seed hyperparameters", "seed_done": "seed hyperparameters, time limit = terminal",
+         "tuned": "sutton tuned defaults"}
+
+
+class TimeLimitAsTerminal(gym.Wrapper):
+    """gym 0.x semantics: an episode cut by the time limit ends as if in a terminal state.
+
+    The seed notebook's ``done`` was True at the time limit too, and it used ``done`` as
+    "terminal" in its targets. This wrapper reports ``truncated`` as ``terminated`` so that
+    :func:`sutton.dqn.dqn` reproduces that (not what the package otherwise does).
+    """
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated or truncated, False, info
 
 
 def _stop_rule(info: dict) -> bool:
@@ -71,7 +91,9 @@ def _train(key: str, variant: str, seed: int, quick: bool) -> dict:
     spec = ENVS[key]
     episodes = QUICK_EPISODES if quick else spec["episodes"]
     env = gym.make(spec["env_id"])
-    if variant == "seed":
+    if variant == "seed_done":
+        env = TimeLimitAsTerminal(env)
+    if variant in ("seed", "seed_done"):
         kwargs = dict(SEED_HYPERPARAMETERS, hidden=(spec["hidden"], spec["hidden"]))
         if quick:
             kwargs["learning_starts"] = 200
@@ -111,7 +133,7 @@ def _make_summarize(key: str):
             rs = [r[variant] for r in runs]
             last100 = np.array([np.mean(r["episode_returns"][-100:]) for r in rs])
             greedy = np.array([np.mean(r["eval_returns"]) for r in rs])
-            name = "seed hyperparameters" if variant == "seed" else "sutton tuned defaults"
+            name = NAMES[variant]
             summary[f"{name}: mean return of the last 100 training episodes, median [min, max] over seeds"] = \
                 _lengths_summary(last100)
             summary[f"{name}: final greedy policy, mean return over {EVAL_EPISODES} episodes, median [min, max]"] = \
@@ -152,9 +174,11 @@ def _make_plot(key: str):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, ax = plt.subplots(figsize=(7, 4))
-        colours = {"seed": "tab:orange", "tuned": "tab:blue"}
-        labels = {"seed": f"seed hyperparameters (hidden {spec['hidden']}x{spec['hidden']})",
+        fig, ax = plt.subplots(figsize=(7, 4.8))
+        colours = {"seed": "tab:orange", "seed_done": "tab:red", "tuned": "tab:blue"}
+        width = f"hidden {spec['hidden']}x{spec['hidden']}"
+        labels = {"seed": f"seed hyperparameters ({width})",
+                  "seed_done": f"seed hyperparameters, time limit = terminal ({width})",
                   "tuned": "sutton tuned defaults (hidden 64x64)"}
         for variant in VARIANTS:
             curves = [_smooth(r[variant]["episode_returns"]) for r in runs]
@@ -165,7 +189,7 @@ def _make_plot(key: str):
             for c in curves:
                 ax.plot(np.arange(1, len(c) + 1), c, color=colours[variant], alpha=0.3, linewidth=0.7)
             ax.plot(episodes, np.median(held, axis=0), color=colours[variant], linewidth=2,
-                    label=labels[variant] + ": median over seeds")
+                    linestyle="--" if variant == "seed_done" else "-", label=labels[variant] + ": median over seeds")
         if key == "cartpole":
             ax.axhline(475, color="grey", linestyle=":", linewidth=1)
         else:
@@ -174,7 +198,7 @@ def _make_plot(key: str):
         ax.set_xlabel("episode")
         ax.set_ylabel("return (moving average of 10 episodes)")
         ax.set_title(f"DQN on {spec['env_id']}: {len(runs)} seeds (thin lines), median (thick)", fontsize=10)
-        ax.legend(loc="best", fontsize=8)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=8, frameon=False)
         fig.tight_layout()
         path = out_dir / f"seed-dqn-{key}.png"
         fig.savefig(path, dpi=100)
@@ -196,7 +220,8 @@ for _key, _spec in ENVS.items():
         description=(
             f"The seed notebook's DQNLearn('{_spec['env_id']}', {_spec['episodes']}, {_spec['hidden']}) with its "
             "hyperparameters (replay of 2,000, batch 64, target copied every episode, epsilon x0.999 per step), "
-            "beside sutton.dqn.dqn's tuned defaults, for the same episode budget and stop rule; learning curves "
-            "over seeds and a 100-episode greedy evaluation of the final network against the seed's claim."
+            "with gymnasium's truncation semantics and with the seed's (time limit = terminal), beside "
+            "sutton.dqn.dqn's tuned defaults, for the same episode budget and stop rule; learning curves over "
+            "seeds and a 100-episode greedy evaluation of the final network against the seed's claim."
         ),
     ))

@@ -75,8 +75,23 @@ def solved_episode(scores: np.ndarray, threshold: float = 475.0, window: int = 1
     return None
 
 
+#: Learning curves are stored as the trailing 100-episode mean at every 10th episode (small JSON).
+CURVE_STEP, CURVE_WINDOW = 10, 100
+
+
+def _curve(values: np.ndarray) -> np.ndarray:
+    """The trailing 100-episode mean at episodes 10, 20, ... (what the plots draw), rounded to 3 decimals."""
+    return np.round(moving_average(values, CURVE_WINDOW)[CURVE_STEP - 1::CURVE_STEP], 3)
+
+
 def _cartpole(n_envs: int):
     return gym.make_vec("CartPole-v1", num_envs=n_envs, vectorization_mode="vector_entry_point")
+
+
+def _returns_record(returns: np.ndarray, cartpole: bool) -> dict:
+    """What a run keeps: the learning curve, the last-100 mean return and (CartPole) the episode it was solved."""
+    return {"curve": _curve(returns), "last100": float(np.mean(returns[-100:])),
+            "solved": solved_episode(returns) if cartpole else None}
 
 
 def _spread(values: list, fmt: str = "{:.0f}") -> str:
@@ -88,12 +103,12 @@ def _spread(values: list, fmt: str = "{:.0f}") -> str:
     return text + ("" if len(finite) == len(values) else f" ({len(finite)}/{len(values)} seeds)")
 
 
-def _curve_panel(ax, runs: list[dict], key: str, label: str, color: str, field: str = "returns", window: int = 100):
-    """Trailing-window mean of each seed's curve: the median over seeds, with the min-max band."""
-    curves = [moving_average(r[key][field], window) for r in runs if key in r]
+def _curve_panel(ax, runs: list[dict], key: str, label: str, color: str, field: str = "curve"):
+    """Each seed's stored learning curve (trailing 100-episode mean): the median over seeds, with the min-max band."""
+    curves = [np.asarray(r[key][field], dtype=float) for r in runs if key in r]
     n = min(len(c) for c in curves)
     stack = np.array([c[:n] for c in curves])
-    x = np.arange(1, n + 1)
+    x = CURVE_STEP * np.arange(1, n + 1)
     ax.plot(x, np.median(stack, axis=0), color=color, lw=1.2, label=f"{label} ({len(curves)} seeds)")
     if len(curves) > 1:
         ax.fill_between(x, stack.min(axis=0), stack.max(axis=0), color=color, alpha=0.15, lw=0)
@@ -140,7 +155,7 @@ def _mountain_car_agent(system: str, gamma: float, n_batches: int, two_d: bool, 
                              callback=_theta_reset(n_batches, resets), seed=seed, record_history=True)
     lengths = result.episode_lengths
     reached = np.flatnonzero(result.episode_terminated)
-    return {"theta_history": result.theta_history, "lengths": lengths, "resets": resets,
+    return {"theta_history": np.round(result.theta_history, 4), "steps_curve": _curve(lengths), "resets": resets,
             "first_goal_episode": int(reached[0]) + 1 if reached.size else None,
             "last100_steps": float(lengths[-100:].mean()),
             "last100_goal_fraction": float(result.episode_terminated[-100:].mean())}
@@ -180,7 +195,8 @@ def plot_mountain_car(runs: list[dict], summary: dict, out_dir: Path) -> list[Pa
             history = np.asarray(agent[key]["theta_history"])
             for j, ls in zip(range(history.shape[1]), ("-", "--")):
                 top.plot(history[:, j], color=color, lw=1, ls=ls)
-            bottom.plot(moving_average(agent[key]["lengths"], 100), color=color, lw=1)
+            steps = np.asarray(agent[key]["steps_curve"])
+            bottom.plot(CURVE_STEP * np.arange(1, len(steps) + 1), steps, color=color, lw=1)
         top.set_title(key, fontsize=9)
         top.set_xlabel("batch (100 episodes)", fontsize=8)
         bottom.set_xlabel("episode", fontsize=8)
@@ -227,8 +243,7 @@ def _linear_run(env_id: str, lr: float, gamma: float, n_batches: int, quadratic:
         env, obs_dim, n_actions = AcrobotVectorEnv(batch), 6, 3
     policy = SoftmaxLinearPolicy(general_features(obs_dim, n_actions, quadratic=quadratic))
     result = batch_reinforce(env, policy, lr, gamma, n_batches, batch, seed=seed)
-    return {"returns": result.episode_returns, "theta": result.theta,
-            "solved": solved_episode(result.episode_returns) if env_id == "CartPole-v1" else None}
+    return _returns_record(result.episode_returns, env_id == "CartPole-v1") | {"theta": result.theta}
 
 
 def tuned_linear_cartpole(seed: int, quick: bool = False, n_batches: int | None = None) -> dict:
@@ -238,7 +253,7 @@ def tuned_linear_cartpole(seed: int, quick: bool = False, n_batches: int | None 
     policy = SoftmaxLinearPolicy(general_features(4, 2))
     result = batch_reinforce(_cartpole(s["batch"]), policy, s["lr"], s["gamma"], n_batches, s["batch"],
                              discount_gradient=False, seed=seed)
-    return {"returns": result.episode_returns, "theta": result.theta, "solved": solved_episode(result.episode_returns)}
+    return _returns_record(result.episode_returns, True) | {"theta": result.theta}
 
 
 def run_linear(seed: int, quick: bool) -> dict:
@@ -255,7 +270,7 @@ def summarize_linear(runs: list[dict], quick: bool) -> dict:
     summary = {}
     for key in runs[0]:
         items = [r[key] for r in runs]
-        last = _spread([float(np.mean(i["returns"][-100:])) for i in items], "{:.1f}")
+        last = _spread([i["last100"] for i in items], "{:.1f}")
         if key.startswith("CartPole"):
             summary[key] = (f"solved at episode {_spread([i['solved'] for i in items])} "
                             f"(seed: {SEED_SOLVED_LINEAR}, its best linear model); last-100 mean return {last}")
@@ -315,9 +330,10 @@ NN_RUNS = (
     ("Acrobot-v1 simple", "Acrobot-v1", "simple", 0.99, 20),
 )
 NN_LR = 0.1
-#: This package's tuned neural setting for CartPole: 16 tanh units, batches of 20, Adam(0.02), gamma 0.99.
-TUNED_NN = dict(hidden=(16,), activation="tanh", batch=20, n_batches=150, lr=0.02, gamma=0.99)
-TUNED_NN_LABEL = "CartPole-v1 tuned (16 tanh, Adam, batches of 20)"
+#: This package's tuned neural setting for CartPole: 16 tanh units, batches of 10, Adam(0.02), gamma 0.99,
+#: the mean gradient without gamma^t.
+TUNED_NN = dict(hidden=(16,), activation="tanh", batch=10, n_batches=300, lr=0.02, gamma=0.99)
+TUNED_NN_LABEL = "CartPole-v1 tuned (16 tanh, Adam, batches of 10)"
 
 
 def _nn_run(env_id: str, network: str, gamma: float, n_batches: int, seed: int, quick: bool) -> dict:
@@ -333,21 +349,23 @@ def _nn_run(env_id: str, network: str, gamma: float, n_batches: int, seed: int, 
                               init="glorot_uniform", seed=np.random.default_rng([seed, 1]))
     result = batch_reinforce(env, policy, None, gamma, n_batches, batch, reduction="mean", discount_gradient=False,
                              optimizer=RMSprop(NN_LR), seed=seed)
-    out = {"returns": result.episode_returns, "lengths": result.episode_lengths,
-           "goal": result.episode_terminated.astype(float)}
-    out["solved"] = solved_episode(result.episode_returns) if env_id == "CartPole-v1" else None
+    out = _returns_record(result.episode_returns, env_id == "CartPole-v1")
+    if env_id == "MountainCar-v0":  # the first and the last batch, for the summary
+        out |= {"first_batch_score": float(result.episode_returns[:batch].mean()),
+                "last_batch_score": float(result.episode_returns[-batch:].mean()),
+                "last_batch_goal": float(result.episode_terminated[-batch:].mean()),
+                "last_batch_steps": float(result.episode_lengths[-batch:].mean())}
     return out
 
 
 def tuned_nn_cartpole(seed: int, quick: bool = False, n_batches: int | None = None) -> dict:
-    """This package's tuned neural REINFORCE on CartPole-v1 (16 tanh units, batches of 20, Adam 0.02, gamma 0.99)."""
+    """This package's tuned neural REINFORCE on CartPole-v1 (16 tanh units, batches of 10, Adam 0.02, gamma 0.99)."""
     s = TUNED_NN
     n_batches = 5 if quick else (n_batches or s["n_batches"])
     policy = SoftmaxMLPPolicy(4, 2, hidden=s["hidden"], activation=s["activation"], seed=np.random.default_rng([seed, 1]))
     result = batch_reinforce(_cartpole(s["batch"]), policy, None, s["gamma"], n_batches, s["batch"],
                              reduction="mean", discount_gradient=False, optimizer=Adam(s["lr"]), seed=seed)
-    return {"returns": result.episode_returns, "lengths": result.episode_lengths,
-            "solved": solved_episode(result.episode_returns)}
+    return _returns_record(result.episode_returns, True)
 
 
 def run_nn(seed: int, quick: bool) -> dict:
@@ -362,15 +380,15 @@ def summarize_nn(runs: list[dict], quick: bool) -> dict:
     summary = {}
     for key in runs[0]:
         items = [r[key] for r in runs]
-        last = _spread([float(np.mean(i["returns"][-100:])) for i in items], "{:.1f}")
+        last = _spread([i["last100"] for i in items], "{:.1f}")
         if key.startswith("CartPole"):
             summary[key] = (f"solved at episode {_spread([i['solved'] for i in items])} "
                             f"(seed: {SEED_SOLVED_NN} with 'complex'); last-100 mean return {last}")
         elif key.startswith("MountainCar"):
-            first = _spread([float(np.mean(i["returns"][:200])) for i in items], "{:.2f}")
-            final = _spread([float(np.mean(i["returns"][-200:])) for i in items], "{:.2f}")
-            goal = _spread([float(np.mean(i["goal"][-200:])) for i in items], "{:.0%}")
-            steps = _spread([float(np.mean(i["lengths"][-200:])) for i in items], "{:.0f}")
+            first = _spread([i["first_batch_score"] for i in items], "{:.2f}")
+            final = _spread([i["last_batch_score"] for i in items], "{:.2f}")
+            goal = _spread([i["last_batch_goal"] for i in items], "{:.0%}")
+            steps = _spread([i["last_batch_steps"] for i in items], "{:.0f}")
             summary[key] = (f"score (sum of |velocity|) first batch {first}, last batch {final}; last batch: goal "
                             f"reached in {goal} of episodes, mean steps {steps} "
                             "(the seed: 'closer and closer to the goal, albeit very slowly')")
