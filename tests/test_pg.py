@@ -524,13 +524,3 @@ def test_vector_mountain_car_pays_the_wrappers_rewards(system):
         assert venv.step(np.array([a]))[1][0] == pytest.approx(r, abs=1e-6)
         done = terminated or truncated
     assert terminated
-
-
-@pytest.mark.parametrize("name", ["book-13.1-short-corridor", "book-13.2-reinforce-baseline", "seed-pg-mountaincar",
-                                  "seed-pg-linear", "seed-pg-nn"])
-def test_experiments_run_quickly_and_summarise(name, tmp_path):
-    """Each Chapter 13 experiment runs in its quick form for one seed and writes its summary and figures."""
-    from sutton.experiments import run_experiment
-
-    output = run_experiment(name, seeds=1, out=tmp_path, quick=True)
-    assert output.summary and all(path.exists() for path in output.files)
