@@ -34,6 +34,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
+from _common import raw_step_rate  # benchmarks/_common.py, beside this script
 from sutton.mc import first_visit_mc_prediction, mc_exploring_starts, on_policy_mc_control
 from sutton.models import BLACKJACK_TERMINAL, blackjack, frozen_lake
 from sutton.wrappers import BlackjackObservation
@@ -44,33 +45,6 @@ def stick_on_20(mdp) -> np.ndarray:
     for s, label in enumerate(mdp.labels):
         pi[s, 0 if s == BLACKJACK_TERMINAL or label[0] >= 20 else 1] = 1.0
     return pi
-
-
-def raw_rate(make, n_steps: int, seed: int = 0) -> float:
-    """Steps per second of a bare random-action loop over the env the algorithms step."""
-    env = make()
-    layer, limit, fast = env, None, True
-    while isinstance(layer, gym.Wrapper):
-        if isinstance(layer, gym.wrappers.TimeLimit):
-            limit = layer._max_episode_steps
-        elif not isinstance(layer, (gym.wrappers.OrderEnforcing, gym.wrappers.PassiveEnvChecker)):
-            fast = False
-        layer = layer.env
-    target = layer if fast else env
-    limit = limit if fast else None
-    actions = np.random.default_rng(seed).integers(env.action_space.n, size=n_steps).tolist()
-    env.reset(seed=seed)
-    reset, step = target.reset, target.step
-    start = time.process_time()
-    reset()
-    t = 0
-    for a in actions:
-        _, _, terminated, truncated, _ = step(a)
-        t += 1
-        if terminated or truncated or t == limit:
-            reset()
-            t = 0
-    return n_steps / (time.process_time() - start)
 
 
 def naive_first_visit(env, pi: np.ndarray, n_episodes: int, seed: int) -> tuple[np.ndarray, int]:
@@ -130,7 +104,7 @@ def main() -> None:
         # Interleaved: each repeat times the raw loop, then every method, so they share the machine's state.
         raw_rates, results = [], {method: [] for method in runs}
         for repeat in range(args.repeats):
-            raw_rates.append(raw_rate(make, 200_000 if is_model else 40_000, repeat))
+            raw_rates.append(raw_step_rate(make, 200_000 if is_model else 40_000, repeat))
             for method, run in runs.items():
                 results[method].append(timed(run))
         raw = float(np.median(raw_rates))

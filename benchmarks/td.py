@@ -35,37 +35,11 @@ import time
 import gymnasium as gym
 import numpy as np
 
+from _common import raw_step_rate  # benchmarks/_common.py, beside this script
 from sutton.models import frozen_lake, taxi
 from sutton.td import expected_sarsa, q_learning, sarsa
 
 ALPHA, EPSILON = 0.5, 0.1
-
-
-def raw_floor(make, n_steps: int, seed: int = 0) -> float:
-    """Steps per CPU second of a bare loop with pre-drawn random actions over what the algorithms step."""
-    env = make()
-    layer, limit, fast = env, None, True
-    while isinstance(layer, gym.Wrapper):
-        if isinstance(layer, gym.wrappers.TimeLimit):
-            limit = layer._max_episode_steps
-        elif not isinstance(layer, (gym.wrappers.OrderEnforcing, gym.wrappers.PassiveEnvChecker)):
-            fast = False
-        layer = layer.env
-    target = layer if fast else env
-    limit = limit if fast else None
-    actions = np.random.default_rng(seed).integers(env.action_space.n, size=n_steps).tolist()
-    env.reset(seed=seed)
-    reset, step = target.reset, target.step
-    start = time.process_time()
-    reset()
-    t = 0
-    for a in actions:
-        _, _, terminated, truncated, _ = step(a)
-        t += 1
-        if terminated or truncated or t == limit:
-            reset()
-            t = 0
-    return n_steps / (time.process_time() - start)
 
 
 def raw_gym_idiom(make, n_steps: int, seed: int = 0) -> float:
@@ -156,7 +130,7 @@ def main() -> None:
         }
         floors, idioms, results = [], [], {method: [] for method in runs}
         for repeat in range(args.repeats):
-            floors.append(raw_floor(make, n_raw, repeat))
+            floors.append(raw_step_rate(make, n_raw, repeat))
             idioms.append(raw_gym_idiom(make, n_raw // 4, repeat))
             for method, run in runs.items():
                 seconds, steps = timed(run, make())
