@@ -47,7 +47,7 @@ import gymnasium as gym
 import numpy as np
 
 from sutton.mdp import TabularEnv
-from sutton.policies import as_schedule, epsilon_greedy_policy, greedy_policy
+from sutton.policies import as_schedule, epsilon_greedy_policy, greedy_policy, validate_policy
 
 __all__ = [
     "MAX_STEPS",
@@ -376,13 +376,8 @@ def mc_exploring_starts(
         truncated = not terminated and _truncation(truncated, len(rewards), limit, "mc_exploring_starts")
         # G <- 0 (at a truncation: the estimate Q(S_T, pi(S_T)) of the unknown rest)
         G = Q[s][actions[s]] if truncated else 0.0
-        first_return = {}
-        # Loop for each step of the episode, t = T-1, T-2, ..., 0: G <- gamma G + R_{t+1}
-        for pair, R in zip(reversed(pairs), reversed(rewards)):
-            G = gamma * G + R
-            # Unless the pair S_t, A_t appears in S_0, A_0, ..., S_{t-1}, A_{t-1} (kept last = first visit)
-            first_return[pair] = G
-        for (S, A), G in first_return.items():
+        # Loop for each step of the episode, t = T-1, ..., 0: G <- gamma G + R_{t+1}, first visits only
+        for (S, A), G in _first_visit_returns(pairs, rewards, gamma, G).items():
             # Append G to Returns(S_t, A_t); Q(S_t, A_t) <- average(Returns(S_t, A_t))
             q = Q[S]
             N[S][A] += 1
@@ -505,13 +500,8 @@ def on_policy_mc_control(
         truncated = not terminated and _truncation(truncated, len(rewards), limit, "on_policy_mc_control")
         # G <- 0 (at a truncation: the epsilon-greedy value of Q(S_T, .), estimate of the unknown rest)
         G = _soft_value(Q[s], greedy[s], available[s], eps) if truncated else 0.0
-        first_return = {}
-        # Loop for each step of the episode, t = T-1, T-2, ..., 0: G <- gamma G + R_{t+1}
-        for pair, R in zip(reversed(pairs), reversed(rewards)):
-            G = gamma * G + R
-            # Unless the pair S_t, A_t appears in S_0, A_0, ..., S_{t-1}, A_{t-1} (kept last = first visit)
-            first_return[pair] = G
-        for (S, A), G in first_return.items():
+        # Loop for each step of the episode, t = T-1, ..., 0: G <- gamma G + R_{t+1}, first visits only
+        for (S, A), G in _first_visit_returns(pairs, rewards, gamma, G).items():
             # Append G to Returns(S_t, A_t); Q(S_t, A_t) <- average(Returns(S_t, A_t))
             q = Q[S]
             N[S][A] += 1
@@ -607,6 +597,20 @@ def _policy_sampler(pi: np.ndarray, rng: np.random.Generator) -> Callable[[int],
     return choose
 
 
+def _first_visit_returns(pairs: list, rewards: list, gamma: float, G: float) -> dict:
+    """The return after the first visit of each (S_t, A_t) of an episode, from G at its end.
+
+    Walks t = T-1, ..., 0 with G <- gamma G + R_{t+1}; a pair seen again earlier overwrites
+    its entry, so what is kept at t = 0 is the first visit's return ("unless the pair appears
+    in S_0, A_0, ..., S_{t-1}, A_{t-1}").
+    """
+    first_return = {}
+    for pair, R in zip(reversed(pairs), reversed(rewards)):
+        G = gamma * G + R
+        first_return[pair] = G
+    return first_return
+
+
 def _check_spaces(env: gym.Env, name: str) -> tuple[int, int]:
     for kind, space in (("observation", env.observation_space), ("action", env.action_space)):
         if not isinstance(space, gym.spaces.Discrete):
@@ -622,18 +626,10 @@ def _check_spaces(env: gym.Env, name: str) -> tuple[int, int]:
 
 def _check_policy(env: gym.Env, pi, n_states: int, n_actions: int) -> np.ndarray:
     base = env.unwrapped
-    if isinstance(base, TabularEnv) and (base.mdp.n_states, base.mdp.n_actions) == (n_states, n_actions):
-        return base.mdp.validate_policy(pi)  # also refuses probability on actions a state lacks
-    pi = np.asarray(pi, dtype=float)
-    if pi.shape != (n_states, n_actions):
-        raise ValueError(f"pi must have shape (n_states, n_actions) = ({n_states}, {n_actions}), got {pi.shape}")
-    if np.any(~np.isfinite(pi)) or np.any(pi < 0):
-        raise ValueError("pi has negative, NaN or infinite probabilities")
-    sums = pi.sum(axis=1)
-    bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-8)
-    if bad.size:
-        raise ValueError(f"pi[{bad[0]}] sums to {sums[bad[0]]:.10g}; every row must sum to 1")
-    return pi
+    model = base.mdp if isinstance(base, TabularEnv) else None
+    # A model env also refuses probability on actions a state lacks.
+    mask = model.action_mask if model is not None and model.action_mask.shape == (n_states, n_actions) else None
+    return validate_policy(pi, n_states, n_actions, mask)
 
 
 def _check_common(gamma: float, n_episodes: int, max_episode_steps: int | None) -> None:

@@ -31,6 +31,8 @@ from typing import Any, Sequence
 import gymnasium as gym
 import numpy as np
 
+from sutton.policies import validate_policy
+
 __all__ = ["Outcome", "InvalidMDPError", "TabularMDP", "TabularEnv"]
 
 Outcome = tuple[float, int, float, bool]
@@ -176,21 +178,7 @@ class TabularMDP:
 
     def validate_policy(self, pi: np.ndarray, name: str = "pi") -> np.ndarray:
         """Check that ``pi`` is a (n_states, n_actions) array of distributions over available actions."""
-        pi = np.asarray(pi, dtype=float)
-        if pi.shape != (self.n_states, self.n_actions):
-            raise ValueError(
-                f"{name} must have shape (n_states, n_actions) = ({self.n_states}, {self.n_actions}), got {pi.shape}"
-            )
-        if np.any(~np.isfinite(pi)) or np.any(pi < 0):
-            raise ValueError(f"{name} has negative, NaN or infinite probabilities")
-        sums = pi.sum(axis=1)
-        bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-8)
-        if bad.size:
-            raise ValueError(f"{name}[{bad[0]}] sums to {sums[bad[0]]:.10g}; every row must sum to 1")
-        if np.any(pi[~self.action_mask] > 0):
-            s, a = np.argwhere((pi > 0) & ~self.action_mask)[0]
-            raise ValueError(f"{name} gives probability to action {a}, which state {s} does not have")
-        return pi
+        return validate_policy(pi, self.n_states, self.n_actions, self.action_mask, name)
 
     def uniform_policy(self) -> np.ndarray:
         """The equiprobable random policy over each state's available actions."""

@@ -16,6 +16,7 @@ __all__ = [
     "epsilon_greedy_action",
     "EpsilonGreedy",
     "policy_actions",
+    "validate_policy",
     "Schedule",
     "as_schedule",
     "linear_schedule",
@@ -132,6 +133,32 @@ class EpsilonGreedy:
         if not self._ties:
             self._ties = self.rng.random(self.block).tolist()
         return ties[int(self._ties.pop() * len(ties))]
+
+
+def validate_policy(
+    pi: np.ndarray, n_states: int, n_actions: int, action_mask: np.ndarray | None = None, name: str = "pi"
+) -> np.ndarray:
+    """Check that ``pi`` is a (n_states, n_actions) array of distributions (over available actions).
+
+    Returns ``pi`` as a float array; raises ``ValueError`` saying what is wrong otherwise.
+
+    Example:
+        >>> validate_policy([[0.5, 0.5]], 1, 2)
+        array([[0.5, 0.5]])
+    """
+    pi = np.asarray(pi, dtype=float)
+    if pi.shape != (n_states, n_actions):
+        raise ValueError(f"{name} must have shape (n_states, n_actions) = ({n_states}, {n_actions}), got {pi.shape}")
+    if np.any(~np.isfinite(pi)) or np.any(pi < 0):
+        raise ValueError(f"{name} has negative, NaN or infinite probabilities")
+    sums = pi.sum(axis=1)
+    bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-8)
+    if bad.size:
+        raise ValueError(f"{name}[{bad[0]}] sums to {sums[bad[0]]:.10g}; every row must sum to 1")
+    if action_mask is not None and np.any(pi[~action_mask] > 0):
+        s, a = np.argwhere((pi > 0) & ~action_mask)[0]
+        raise ValueError(f"{name} gives probability to action {a}, which state {s} does not have")
+    return pi
 
 
 def policy_actions(pi: np.ndarray) -> np.ndarray:

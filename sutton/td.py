@@ -47,7 +47,7 @@ from typing import Callable, Union
 import gymnasium as gym
 import numpy as np
 
-from sutton.policies import EpsilonGreedy, PerVisit, Schedule, as_schedule, greedy_policy
+from sutton.policies import EpsilonGreedy, PerVisit, Schedule, as_schedule, greedy_policy, validate_policy
 
 __all__ = [
     "TDPredictionResult",
@@ -356,6 +356,19 @@ def step_sizes(alpha: float | Schedule | PerVisit, shape: tuple) -> tuple[Schedu
     return None, alpha_of_visit
 
 
+def _control_setup(env, name, max_episode_steps, rng, gamma, n_episodes, alpha, epsilon):
+    """What the three control boxes share before their first episode: the env, step sizes, epsilon.
+
+    Returns ``(sim, alpha_of_episode, alpha_of_visit, epsilon_of_episode, choose)``; ``choose(q_row,
+    eps)`` is the epsilon-greedy action choice drawing from ``rng``.
+    """
+    sim = FastEnv(env, name, max_episode_steps, rng)
+    check_settings(gamma, n_episodes)
+    alpha_of_episode, alpha_of_visit = step_sizes(alpha, (sim.n_states, sim.n_actions))
+    epsilon_of_episode = episode_schedule(epsilon, "epsilon", 0.0, 1.0)
+    return sim, alpha_of_episode, alpha_of_visit, epsilon_of_episode, EpsilonGreedy(sim.n_actions, rng).choose
+
+
 def _control_result(q: list, returns: list, lengths: list) -> TDControlResult:
     Q = np.array(q, dtype=float)
     return TDControlResult(Q=Q, policy=greedy_policy(Q), episode_returns=np.array(returns, dtype=float),
@@ -417,11 +430,7 @@ def td0_prediction(
     sim = FastEnv(env, "td0_prediction", max_episode_steps, rng)
     n_states, n_actions = sim.n_states, sim.n_actions
     check_settings(gamma, n_episodes)
-    pi = np.asarray(pi, dtype=float)
-    if pi.shape != (n_states, n_actions):
-        raise ValueError(f"pi must have shape (n_states, n_actions) = ({n_states}, {n_actions}), got {pi.shape}")
-    if np.any(~np.isfinite(pi)) or np.any(pi < 0) or np.any(np.abs(pi.sum(axis=1) - 1) > 1e-8):
-        raise ValueError("pi must have non-negative rows that sum to 1")
+    pi = validate_policy(pi, n_states, n_actions)
     alpha_of_episode, alpha_of_visit = step_sizes(alpha, (n_states,))
     # Sampling A ~ pi(.|S): cumulative rows and uniforms drawn in blocks, as Python floats
     cumulative = np.cumsum(pi, axis=1).tolist()
@@ -513,11 +522,8 @@ def sarsa(
         ((48, 4), True)
     """
     rng = np.random.default_rng(seed)
-    sim = FastEnv(env, "sarsa", max_episode_steps, rng)
-    check_settings(gamma, n_episodes)
-    alpha_of_episode, alpha_of_visit = step_sizes(alpha, (sim.n_states, sim.n_actions))
-    epsilon_of_episode = episode_schedule(epsilon, "epsilon", 0.0, 1.0)
-    choose = EpsilonGreedy(sim.n_actions, rng).choose
+    sim, alpha_of_episode, alpha_of_visit, epsilon_of_episode, choose = _control_setup(
+        env, "sarsa", max_episode_steps, rng, gamma, n_episodes, alpha, epsilon)
     # Initialize Q(s, a) arbitrarily, and Q(terminal, .) = 0 (terminal rows are never read)
     q = initial_values(Q, (sim.n_states, sim.n_actions), rng).tolist()
     step, limit = sim.step, sim.limit
@@ -610,11 +616,8 @@ def q_learning(
         (0, [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1])
     """
     rng = np.random.default_rng(seed)
-    sim = FastEnv(env, "q_learning", max_episode_steps, rng)
-    check_settings(gamma, n_episodes)
-    alpha_of_episode, alpha_of_visit = step_sizes(alpha, (sim.n_states, sim.n_actions))
-    epsilon_of_episode = episode_schedule(epsilon, "epsilon", 0.0, 1.0)
-    choose = EpsilonGreedy(sim.n_actions, rng).choose
+    sim, alpha_of_episode, alpha_of_visit, epsilon_of_episode, choose = _control_setup(
+        env, "q_learning", max_episode_steps, rng, gamma, n_episodes, alpha, epsilon)
     # Initialize Q(s, a) arbitrarily, and Q(terminal, .) = 0 (terminal rows are never read)
     q = initial_values(Q, (sim.n_states, sim.n_actions), rng).tolist()
     step, limit = sim.step, sim.limit
@@ -705,12 +708,9 @@ def expected_sarsa(
         True
     """
     rng = np.random.default_rng(seed)
-    sim = FastEnv(env, "expected_sarsa", max_episode_steps, rng)
-    check_settings(gamma, n_episodes)
+    sim, alpha_of_episode, alpha_of_visit, epsilon_of_episode, choose = _control_setup(
+        env, "expected_sarsa", max_episode_steps, rng, gamma, n_episodes, alpha, epsilon)
     n_actions = sim.n_actions
-    alpha_of_episode, alpha_of_visit = step_sizes(alpha, (sim.n_states, n_actions))
-    epsilon_of_episode = episode_schedule(epsilon, "epsilon", 0.0, 1.0)
-    choose = EpsilonGreedy(n_actions, rng).choose
     # Initialize Q(s, a) arbitrarily, and Q(terminal, .) = 0 (terminal rows are never read)
     q = initial_values(Q, (sim.n_states, n_actions), rng).tolist()
     step, limit = sim.step, sim.limit
