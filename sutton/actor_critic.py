@@ -38,6 +38,8 @@ Example:
 
 from __future__ import annotations
 
+import struct
+from math import exp, isfinite
 from typing import Any, Iterator
 
 import gymnasium as gym
@@ -335,60 +337,152 @@ def _one_step_polynomial(run: ActorCriticRun, policy: Any, value: Any, alpha_the
     * ``x(S', .)`` is copied into a preallocated array (:class:`_BlockFeatures`: the map's own
       numbers, ``[s, (s^2,) (1)]`` in block ``a`` of row ``a`` and ``+0.0`` elsewhere), and
       the critic's ``x(S')`` is its first block;
+    * ``w`` and ``theta`` are copied into one array (:class:`_Parameters`: ``theta`` starts at a
+      multiple of 64 bytes, so each keeps the alignment of a fresh array) and copied back after
+      every episode (and on any exit), so one addition moves both;
     * the three products with the parameters (the preferences ``X theta``, ``x(S') . w`` and
       ``x(S) . w``) reach the same BLAS routines as the box's ``@`` (numpy's ``dot`` and
       ``matmul`` both call ``ddot`` and ``dgemv`` with the same arguments) on arrays of the
-      same numbers (``theta`` and ``w`` are the box's own arrays), so they give the same bits;
+      same numbers, so they give the same bits;
     * the rest is the box's float operations in the box's order, in Python: the stable
-      softmax and the draw (:func:`sutton.approximation._pick`: the uniforms of ``run.rng``
-      in order, drawn 1024 at a time when the caller's ``seed`` is not a generator that
-      outlives the run), ``delta``, ``w += (alpha_w delta) x(S)``, and
-      ``theta += (alpha_theta delta) (I g)`` with ``g = x(S, A) - sum_b pi(b | S) x(S, b)``
-      entry by entry: each column of ``X`` has at most one nonzero entry, so BLAS's ``pi X``
-      is that one product whatever order it sums in, and ``g`` is ``x - pi_A x`` in the
+      softmax and the draw (:func:`sutton.approximation._shifted_exponentials` and
+      :func:`~sutton.approximation._pick`; the uniforms of ``run.rng`` in order, drawn 1024 at a
+      time when the caller's ``seed`` is not a generator that outlives the run), ``delta``, the
+      critic's step ``(alpha_w delta) x(S)`` and the actor's ``(alpha_theta delta) (I g)`` with
+      ``g = x(S, A) - sum_b pi(b | S) x(S, b)`` entry by entry (:func:`_actor_steps`; for two
+      actions all three are written out in the loop: ``max`` of two is the second only if it is
+      larger, ``sum`` of two is ``(0 + e_0) + e_1 = e_0 + e_1`` (Python 3.12's compensated sum
+      rounds the exact sum, the same float), and the first action is drawn iff the threshold is
+      below ``0.0 + e_0 = e_0``): each column of ``X`` has at most one nonzero entry, so BLAS's
+      ``pi X`` is that one product whatever order it sums in, and ``g`` is ``x - pi_A x`` in the
       action's block and ``0 - pi_b x`` in the others, to the sign of a zero (the box's
       ``+0 - (+-0)`` and ``x - x`` are both ``+0``). The map turns a state's ``-0.0`` into
       ``+0.0`` in ``X`` where the copy keeps it; that changes no preference but the sign of a
-      zero one, which no softmax sees.
+      zero one, which no softmax sees. The steps reach numpy as the doubles themselves
+      (``struct``, not a conversion of a list), and one addition moves ``w`` and ``theta``: the
+      box's elementwise additions;
+    * ``run.step``'s bookkeeping (the return, the length, the time limit and
+      :class:`~sutton.envs.EndlessEpisodeError`) is done inline, and the per-episode
+      :func:`~sutton.checks.check_finite` calls run (with their messages) only when a one-call
+      test finds a non-finite parameter (a sum of the floats, infinite or NaN if one is).
 
     ``tests/test_actor_critic.py`` runs both paths and compares theta, w and every episode bit for bit.
     """
     obs_dim, quadratic, bias = _polynomial_layout(policy.features)
     current, following = (_BlockFeatures(obs_dim, policy.n_actions, quadratic, bias) for _ in range(2))
+    two_actions = policy.n_actions == 2
     theta, w = policy.theta, value.w
+    parameters = _Parameters(theta, w)
+    both, th, ww, gap = parameters.both, parameters.theta, parameters.w, parameters.gap
+    write, buffer = parameters.write, parameters.buffer
     uniforms = _uniforms(run.rng, in_blocks=not isinstance(seed, (np.random.Generator, np.random.BitGenerator)))
-    for k in range(n_episodes):  # Loop for each episode
-        x_S = current.set(run.reset())  # S <- the episode's first state (its features)
-        I = 1.0  # I <- 1
-        terminated = truncated = False
-        while not (terminated or truncated):  # Loop while S is not terminal (nor cut off)
-            e = _shifted_exponentials(current.X.dot(theta).tolist())  # pi(.|S, theta) = e / sum(e)
-            total = sum(e)
-            A = _pick(e, next(uniforms) * total)  # A ~ pi(.|S, theta), as policy.sample draws it
-            S_next, R, terminated, truncated = run.step(A)  # Take A; observe S' and R
-            x_next = following.set(S_next)
-            # delta <- R + gamma v(S', w) - v(S, w)   (v(S', w) = 0 if S' is terminal; a cut-off S' bootstraps)
-            delta = R + (0.0 if terminated else gamma * float(following.x.dot(w))) - float(current.x.dot(w))
-            # w <- w + alpha_w delta grad v(S, w)
-            w += (alpha_w * delta) * current.x
-            # theta <- theta + alpha_theta I delta grad ln pi(A | S, theta): (alpha_theta delta) (I g), entry by entry
-            c = alpha_theta * delta
-            step: list[float] = []
-            for b, e_b in enumerate(e):
-                p = e_b / total  # pi(b | S, theta)
-                if b == A:  # g = x(S) - pi(A|S) x(S) in A's block
-                    for xm in x_S:
-                        step.append(c * (I * (xm - p * xm)))
-                else:  # g = 0 - pi(b|S) x(S) in the others
-                    for xm in x_S:
-                        step.append(c * (I * (0.0 - p * xm)))
-            theta += np.array(step)  # (an array: numpy adds it faster than the list)
-            I *= gamma  # I <- gamma I
-            current, following, x_S = following, current, x_next  # S <- S'
-        check_finite(w, "w", k + 1, "alpha_w", alpha_w)
-        check_finite(theta, "theta", k + 1, "alpha_theta", alpha_theta)
-        run.end_episode()
+    env_step, time_limit = run._step, run._time_limit  # run.step's, inline below
+    limit = time_limit or sutton.envs.MAX_EPISODE_STEPS
+    try:
+        for k in range(n_episodes):  # Loop for each episode
+            x_S = current.set(run.reset())  # S <- the episode's first state (its features)
+            I = 1.0  # I <- 1
+            t, G = 0, 0.0
+            terminated = truncated = False
+            while not (terminated or truncated):  # Loop while S is not terminal (nor cut off)
+                h = current.X.dot(th).tolist()  # h(S, ., theta)
+                if two_actions:  # A ~ pi(.|S, theta), as policy.sample draws it (pi = e / sum(e)), written out
+                    h0, h1 = h
+                    top = h1 if h1 > h0 else h0  # max(h)
+                    e0, e1 = exp(h0 - top), exp(h1 - top)
+                    total = e0 + e1  # sum(e)
+                    A = 0 if next(uniforms) * total < e0 else 1  # _pick(e, u sum(e))
+                else:
+                    e = _shifted_exponentials(h)
+                    total = sum(e)
+                    A = _pick(e, next(uniforms) * total)
+                S_next, R, terminated, truncated, _ = env_step(A)  # Take A; observe S' and R (as run.step)
+                t += 1
+                G += R
+                if t >= limit and not (terminated or truncated):
+                    if time_limit is None:
+                        raise EndlessEpisodeError(run.algorithm, t)
+                    truncated = True
+                x_next = following.set(S_next)
+                # delta <- R + gamma v(S', w) - v(S, w)   (v(S', w) = 0 if S' is terminal; a cut-off S' bootstraps)
+                delta = (float(R) + (0.0 if terminated else gamma * float(following.x.dot(ww)))
+                         - float(current.x.dot(ww)))
+                # w <- w + alpha_w delta grad v(S, w)
+                c = alpha_w * delta
+                step = []
+                add = step.append
+                for xm in x_S:
+                    add(c * xm)
+                step += gap
+                # theta <- theta + alpha_theta I delta grad ln pi(A | S, theta): (alpha_theta delta) (I g) by entries
+                c = alpha_theta * delta
+                if two_actions:  # _actor_steps, written out
+                    p0, p1 = e0 / total, e1 / total  # pi(0 | S, theta), pi(1 | S, theta)
+                    if A == 0:
+                        for xm in x_S:
+                            add(c * (I * (xm - p0 * xm)))
+                        for xm in x_S:
+                            add(c * (I * (0.0 - p1 * xm)))
+                    else:
+                        for xm in x_S:
+                            add(c * (I * (0.0 - p0 * xm)))
+                        for xm in x_S:
+                            add(c * (I * (xm - p1 * xm)))
+                else:
+                    step += _actor_steps(c, I, x_S, [e_b / total for e_b in e], A)
+                write(buffer, 0, *step)  # the doubles themselves
+                both += buffer  # both updates, in one addition
+                I *= gamma  # I <- gamma I
+                current, following, x_S = following, current, x_next  # S <- S'
+            parameters.copy_back()
+            if not isfinite(sum(both.tolist())):  # some entry is infinite or NaN (or the sum overflowed)
+                check_finite(w, "w", k + 1, "alpha_w", alpha_w)
+                check_finite(theta, "theta", k + 1, "alpha_theta", alpha_theta)
+            run.record((G, t, bool(terminated)))  # as run.end_episode records it
+    finally:
+        parameters.copy_back()
     return run.result(w=w.copy())
+
+
+def _actor_steps(c: float, I: float, x: list[float], pi: list[float], A: int) -> list[float]:
+    """``c (I g)`` entry by entry for ``g = x(S, A) - sum_b pi(b | S) x(S, b)``, from ``x = x(S)`` and ``pi(. | S)``.
+
+    ``g`` is ``x - pi_A x`` in block ``A`` and ``0 - pi_b x`` in the others (see :func:`_one_step_polynomial`).
+    """
+    step = []
+    for b, p in enumerate(pi):
+        if b == A:
+            step += [c * (I * (xm - p * xm)) for xm in x]
+        else:
+            step += [c * (I * (0.0 - p * xm)) for xm in x]
+    return step
+
+
+class _Parameters:
+    """``w`` and ``theta`` copied into one array ``both`` (views ``w``, ``theta``): one addition updates both.
+
+    ``theta`` starts at a multiple of 64 bytes (``gap`` holds the zeros between), so each view
+    keeps the alignment of ``both``, a fresh numpy array as ``theta`` and ``w`` are. ``write(buffer,
+    0, *floats)`` puts one float per entry of ``both`` into the preallocated array ``buffer`` as
+    the doubles themselves, and :meth:`copy_back` writes the views back into the caller's arrays.
+    """
+
+    __slots__ = ("both", "theta", "w", "gap", "buffer", "write", "_own")
+
+    def __init__(self, theta: np.ndarray, w: np.ndarray) -> None:
+        start = -(-w.size // 8) * 8  # 8 doubles: 64 bytes
+        self.both = np.zeros(start + theta.size)
+        self.w, self.theta = self.both[:w.size], self.both[start:]
+        self.w[...], self.theta[...] = w, theta
+        self.gap = [0.0] * (start - w.size)
+        self._own = theta, w
+        self.buffer = np.zeros_like(self.both)
+        self.write = struct.Struct(f"{self.both.size}d").pack_into  # native doubles: the floats' own bits
+
+    def copy_back(self) -> None:
+        """Write the current ``theta`` and ``w`` into the caller's arrays."""
+        theta, w = self._own
+        theta[...], w[...] = self.theta, self.w
 
 
 def _uniforms(rng: np.random.Generator, in_blocks: bool) -> Iterator[float]:

@@ -24,6 +24,7 @@ from helpers import assert_close, assert_equal
 from test_pg import THETA_LEFT, central_difference, close, diagnosis, shared_features, two_step_chain
 
 from sutton.approximation import LOG_STD_BOUNDS, GaussianLinearPolicy, LinearValue, SoftmaxLinearPolicy
+from sutton.envs import EndlessEpisodeError
 from sutton.features import (
     bias_features,
     general_features,
@@ -610,6 +611,46 @@ def test_the_fast_path_of_the_one_step_box_gives_its_bits(case, seed_kind, monke
     assert "cut" not in case or not box["episode_terminated"].all(), "the time limit must cut some episodes"
     for what in fast:
         assert_equal(fast[what], box[what], err_msg=f"{case}, {seed_kind}: the fast path changed {what}")
+
+
+#: How a run stops early: (the env, the step sizes, sutton.envs.MAX_EPISODE_STEPS, the error, its message).
+FAST_PATH_STOPS = {
+    "a diverging critic": (lambda: gym.make("CartPole-v1"), (0.05, 1e308), None, FloatingPointError, "smaller alpha_w"),
+    "an endless episode": (lambda: gym.envs.classic_control.CartPoleEnv(), (0.05, 0.1), 5, EndlessEpisodeError,
+                           "5 steps"),
+}
+
+
+@pytest.mark.parametrize("stop", FAST_PATH_STOPS)
+def test_the_fast_path_stops_as_the_box_does(stop, monkeypatch):
+    """The fast path raises the box's error, with theta and w as the box leaves them at that step.
+
+    The fast path updates its own copy of theta and w and does run.step's bookkeeping inline:
+    a FloatingPointError after the first episode (alpha_w = 1e308) and an EndlessEpisodeError
+    at step 5 of an env without a time limit (MAX_EPISODE_STEPS lowered to 5; CartPole's first
+    episode is longer) must come with the same message, and theta and w must hold the box's
+    numbers to the bit (NaN ones included). theta starts at 0: the first preferences tie.
+    """
+    import sutton.actor_critic as ac
+    import sutton.envs
+
+    make_env, (alpha_theta, alpha_w), max_steps, error, message = FAST_PATH_STOPS[stop]
+    if max_steps is not None:
+        monkeypatch.setattr(sutton.envs, "MAX_EPISODE_STEPS", max_steps)
+
+    def run():
+        policy, value = SoftmaxLinearPolicy(per_action_features(4, 2)), LinearValue(state_features(4))
+        with pytest.raises(error, match=message) as raised, np.errstate(over="ignore", invalid="ignore"):
+            ac.one_step_actor_critic(make_env(), policy, value, alpha_theta, alpha_w, 0.99, 3, seed=5)
+        return str(raised.value), policy.theta.copy(), value.w.copy()
+
+    fast = run()
+    monkeypatch.setattr(ac, "_polynomial_fast_path", lambda policy, value: False)
+    box = run()
+    assert fast[0] == box[0], f"{stop}: the fast path's message differs from the box's"
+    assert np.all(box[1] != 0.0), f"{stop}: the case must update every entry of theta before it stops"
+    for what, ours, theirs in zip(("theta", "w"), fast[1:], box[1:]):  # bytes: NaN's bits too
+        assert ours.tobytes() == theirs.tobytes(), f"{stop}: the fast path left {what} = {ours}, the box {theirs}"
 
 
 def test_the_fast_path_is_taken_only_for_the_maps_it_rebuilds():
