@@ -3,7 +3,7 @@
 * :func:`off_policy_mc_prediction` -- §5.6, off-policy MC prediction (policy evaluation), Q ≈ q_pi
   (weighted importance sampling, or ordinary importance sampling with ``weighted=False``)
 * :func:`off_policy_mc_control` -- §5.7, off-policy MC control, pi ≈ pi* (weighted importance
-  sampling, an epsilon-greedy behaviour policy)
+  sampling, the target made epsilon-soft as the behaviour policy)
 
 The on-policy boxes (§5.1-5.4) are in :mod:`sutton.mc`; this module shares its conventions.
 
@@ -248,11 +248,16 @@ def off_policy_mc_control(
        If A_t is not pi(S_t), stop the walk (earlier steps would get weight 0); otherwise
        W = W / b(A_t|S_t) (the target's probability of A_t is 1).
 
-    The behaviour policy of each episode is epsilon-greedy in the Q of the episode's start:
-    with probability ``epsilon`` an available action uniformly at random, otherwise one of the
-    greedy actions (ties uniformly at random), so every action has probability at least
-    ``epsilon / |A(s)|`` and ``b(A_t|S_t)`` is that distribution's probability of the action
-    taken. The target pi breaks ties by the lowest action index, as ``result.policy`` does.
+    The behaviour policy of each episode is the target made epsilon-soft: with probability
+    ``epsilon`` an available action uniformly at random, otherwise ``pi(S)``, the target's
+    action at the episode's start (the greedy action of Q, ties broken by the lowest action
+    index, as ``result.policy`` breaks them). So ``b(A|s) = epsilon / |A(s)|``, plus
+    ``1 - epsilon`` if ``A = pi(s)``, and on the target's own actions the walk divides ``W`` by
+    ``1 - epsilon + epsilon / |A(s)|`` only. (An epsilon-greedy b that splits ties among the
+    tied actions, as :class:`~sutton.policies.EpsilonGreedy` does elsewhere, gives the target's
+    action in a state still at ``Q_init`` the probability ``1 / |A(s)|``: the walk then
+    multiplies ``W`` by ``|A(s)|`` at every such state, and on the racetrack of Exercise 5.12
+    the sums ``C`` of a few early episodes reach 1e21 and freeze the estimates they touch.)
     A truncated episode starts its walk from ``G = max_a Q(S_T, a)`` instead of 0.
 
     Args:
@@ -287,8 +292,8 @@ def off_policy_mc_control(
     pessimistic ``Q_init`` (here -20) avoids both.
     """
     rng = np.random.default_rng(seed)
-    env, Q, epsilon, available, choose = _control_setup(env, rng, gamma, n_episodes, epsilon, Q_init,
-                                                        max_episode_steps)
+    env, Q, epsilon, available, n_available, soft = _control_setup(env, rng, gamma, n_episodes, epsilon, Q_init,
+                                                                   max_episode_steps)
 
     # Initialize: Q(s, a) arbitrarily, C(s, a) <- 0, pi(s) <- argmax_a Q(s, a) (ties: the lowest index)
     C = [[0.0] * env.n_actions for _ in range(env.n_states)]
@@ -296,13 +301,13 @@ def off_policy_mc_control(
 
     # Loop forever (for each episode):
     for _ in range(n_episodes):
-        # b <- any soft policy: epsilon-greedy in Q; generate an episode using b: S_0, A_0, R_1, ..., R_T
+        # b <- any soft policy: pi made epsilon-soft; generate an episode using b: S_0, A_0, R_1, ..., R_T
         S = env.reset()
         pairs, rewards, b_probs = [], [], []
         while True:
-            A = choose(Q[S], epsilon, available[S])
+            A = soft(pi[S], epsilon, available[S])
             pairs.append((S, A))
-            b_probs.append(_epsilon_greedy_probability(Q[S], A, epsilon, available[S], env.n_actions))
+            b_probs.append(epsilon / n_available[S] + (1.0 - epsilon if A == pi[S] else 0.0))  # b(A|S)
             S, R, terminated, truncated, _ = env.step(A)
             rewards.append(R)
             if terminated or truncated:
@@ -358,11 +363,13 @@ def _prediction_setup(env, rng, pi, b, gamma, n_episodes, Q_init, max_episode_st
 
 
 def _control_setup(env, rng, gamma, n_episodes, epsilon, Q_init, max_episode_steps) -> tuple:
-    """The checks and the env of :func:`off_policy_mc_control`: ``(env, Q, epsilon, available, choose)``.
+    """The checks and the env of :func:`off_policy_mc_control`: ``(env, Q, epsilon, available, n_available, soft)``.
 
     ``Q`` is the initial table as lists with ``-inf`` for the actions a state lacks (they never
-    win a max), ``available[s]`` the actions of ``s`` (``None`` when all exist), and
-    ``choose(q, epsilon, available)`` the package's epsilon-greedy choice drawing from ``rng``.
+    win a max), ``available[s]`` the actions of ``s`` (``None`` when all exist), ``n_available[s]``
+    their number |A(s)|, and
+    ``soft(action, epsilon, available)`` the package's epsilon-soft choice around ``action``
+    (:meth:`~sutton.policies.EpsilonGreedy.soft`) drawing from ``rng``.
     """
     env = RecordingEnv(env, "off_policy_mc_control", max_episode_steps, rng)
     check_gamma(gamma)
@@ -372,18 +379,10 @@ def _control_setup(env, rng, gamma, n_episodes, epsilon, Q_init, max_episode_ste
     if env.mask is not None:
         Q = np.where(env.mask, Q, -np.inf)
     available = env.available or [None] * env.n_states
-    choose = EpsilonGreedy(env.n_actions, rng).choose
+    n_available = [env.n_actions if actions is None else len(actions) for actions in available]
+    soft = EpsilonGreedy(env.n_actions, rng).soft
     env.reset()  # seeds the env from rng (the first episode starts with a reset of its own)
-    return env, Q.tolist(), epsilon, available, choose
-
-
-def _epsilon_greedy_probability(q: list, A: int, epsilon: float, available: list | None, n_actions: int) -> float:
-    """b(A|s) for the epsilon-greedy b of ``q``: epsilon / |A(s)|, plus (1 - epsilon) / k if A is one of k greedy."""
-    n = n_actions if available is None else len(available)
-    best = max(q)
-    if q[A] != best:
-        return epsilon / n
-    return epsilon / n + (1.0 - epsilon) / q.count(best)
+    return env, Q.tolist(), epsilon, available, n_available, soft
 
 
 def _policy_sampler(pi: np.ndarray, rng: np.random.Generator):

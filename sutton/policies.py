@@ -161,13 +161,7 @@ class EpsilonGreedy:
             self._uniforms = self.rng.random(self.block).tolist()
         # With probability epsilon: explore, an available action uniformly at random
         if self._uniforms.pop() < epsilon:
-            if available is not None:
-                if not self._ties:
-                    self._ties = self.rng.random(self.block).tolist()
-                return available[int(self._ties.pop() * len(available))]
-            if not self._actions:
-                self._actions = self.rng.integers(self.n_actions, size=self.block).tolist()
-            return self._actions.pop()
+            return self._explore(available)
         # Otherwise exploit: a greedy action, ties broken uniformly at random
         if type(q) is not list:
             q = list(q)
@@ -178,6 +172,29 @@ class EpsilonGreedy:
         if not self._ties:
             self._ties = self.rng.random(self.block).tolist()
         return ties[int(self._ties.pop() * len(ties))]
+
+    def soft(self, action: int, epsilon: float, available: list[int] | None = None) -> int:
+        """``action`` made epsilon-soft: with probability ``epsilon`` an available action uniformly at random.
+
+        The same random numbers, in the same order, as :meth:`choose` on values whose only
+        greedy action is ``action``: the behaviour policy that follows a given (target) action
+        and explores with ``epsilon``.
+        """
+        if not self._uniforms:
+            self._uniforms = self.rng.random(self.block).tolist()
+        if self._uniforms.pop() < epsilon:
+            return self._explore(available)
+        return action
+
+    def _explore(self, available: list[int] | None) -> int:
+        """An available action (of ``0 .. n_actions - 1`` when ``available`` is None) uniformly at random."""
+        if available is not None:
+            if not self._ties:
+                self._ties = self.rng.random(self.block).tolist()
+            return available[int(self._ties.pop() * len(available))]
+        if not self._actions:
+            self._actions = self.rng.integers(self.n_actions, size=self.block).tolist()
+        return self._actions.pop()
 
 
 def validate_policy(

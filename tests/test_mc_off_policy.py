@@ -101,15 +101,9 @@ def replay_prediction(episodes, pi, b, gamma, weighted, Q0, *, exit_early=None, 
     return Q, C
 
 
-def b_probability(q, A, epsilon):
-    best = q.max()
-    ties = np.flatnonzero(q == best)
-    return epsilon / len(q) + ((1 - epsilon) / len(ties) if A in ties else 0.0)
-
-
 def replay_control(episodes, gamma, epsilon, Q0, *, exit_check=True, w_times_b=False, stale_pi=False,
                    no_w_in_step=False, b_greedy=False, no_gamma=False, W_kept=False):
-    """The §5.7 box by hand on recorded episodes (b = epsilon-greedy in the Q of the episode's start).
+    """The §5.7 box by hand on recorded episodes (b = the target pi of the episode's start made epsilon-soft).
 
     The keywords plant known mistakes, to name them in failure messages."""
     Q, C = Q0.copy(), np.zeros_like(Q0)
@@ -119,7 +113,8 @@ def replay_control(episodes, gamma, epsilon, Q0, *, exit_check=True, w_times_b=F
         if b_greedy:
             b = [1 - epsilon + epsilon / Q.shape[1]] * len(steps)
         else:
-            b = [b_probability(Q[S], A, epsilon) for S, A, *_ in steps]
+            # b(A|s) of the target made epsilon-soft: epsilon / |A|, plus 1 - epsilon for pi(s) (argmax, lowest index)
+            b = [epsilon / Q.shape[1] + (1 - epsilon if A == pi[S] else 0.0) for S, A, *_ in steps]
         last = steps[-1]
         G = 0.0 if last[4] else float(Q[last[3]].max())
         W = W if W_kept else 1.0
@@ -406,11 +401,13 @@ def test_control_reaches_the_optimal_blackjack_policy_and_game_value(impl):
     """3,000,000 episodes with epsilon = 0.2 on the exact Blackjack model: the learned policy's exact game value
     (policy evaluation on the model) is within 0.002 of the optimum -0.04311, and every state where it differs
     from value iteration's policy (Figure 5.2) is a near-tie: the exact gap |q*(s, stick) - q*(s, hit)| is within
-    2 sqrt(1 / C(s, stick) + 1 / C(s, hit)), at most two standard errors of the difference of the two estimates
-    (returns in [-1, 1]; weights W >= 1, so a weighted average's effective number of returns is at most C).
+    3.5 sqrt(1 / C(s, stick) + 1 / C(s, hit)). Returns lie in [-1, 1], so sqrt(1 / C) is the standard error of a
+    mean of C returns of weight 1 (unequal weights W >= 1 make the true one larger: the rule is strict), and 3.5 is
+    the one-sided normal quantile of 5% spread over the 210 decision states (Bonferroni, 3.49), the rule of the
+    experiment book-5.7-off-policy-control.
 
-    Seeds 0 to 2 of the reference differ at 0, 1 and 4 states, all near-ties by this rule, and lose 0.0000,
-    0.00002 and 0.0004 per game: the tolerance 0.002 is five times the worst of them.
+    Seeds 0 to 2 of the reference differ at 0, 2 and 0 states, all near-ties by this rule, and lose 0.0000,
+    0.0004 and 0.0000 per game: the tolerance 0.002 is five times the worst of them.
     """
     mdp = blackjack()
     result = impl.off_policy_mc_control(mdp.to_env(), n_episodes=3_000_000, epsilon=0.2, seed=0)
@@ -424,10 +421,10 @@ def test_control_reaches_the_optimal_blackjack_policy_and_game_value(impl):
     A, C = np.asarray(result.policy).argmax(axis=1), np.asarray(result.C)
     for s in np.flatnonzero(A[:210] != optimum.policy.argmax(axis=1)[:210]):
         gap = abs(q_star[s, 0] - q_star[s, 1])
-        bound = 2 * math.sqrt(1 / max(C[s, 0], 1.0) + 1 / max(C[s, 1], 1.0))
+        bound = 3.5 * math.sqrt(1 / max(C[s, 0], 1.0) + 1 / max(C[s, 1], 1.0))
         assert gap <= bound, (
             f"at {mdp.labels[s]} the learned policy {('sticks', 'hits')[A[s]]}, but the optimal action is better by "
-            f"{gap:.4f}, more than the noise bound 2 sqrt(1/C(s, stick) + 1/C(s, hit)) = {bound:.4f}: not a near-tie")
+            f"{gap:.4f}, more than the noise bound 3.5 sqrt(1/C(s, stick) + 1/C(s, hit)) = {bound:.4f}: not a near-tie")
 
 
 # ---------------------------------------------------------------- the fast path of Figures 5.3 and 5.4

@@ -102,6 +102,22 @@ def test_the_fast_epsilon_greedy_frequencies_match_the_policy(row, use_mask, see
     assert_frequencies_match(np.bincount(draws, minlength=len(q)), p)
 
 
+@settings(max_examples=30)
+@given(rows(), st.booleans(), st.integers(0, 2**32 - 1))
+def test_epsilon_soft_around_an_action_is_choose_with_that_action_the_only_greedy_one(row, use_mask, seed):
+    """EpsilonGreedy.soft(a, epsilon) (off-policy control's behaviour: the target's action made epsilon-soft)
+    draws the same actions, from the same random numbers, as choose on values whose unique greedy action is a."""
+    q, mask, epsilon = row
+    mask = mask if use_mask else [True] * len(q)
+    available = [a for a in range(len(q)) if mask[a]] if use_mask else None
+    action = (available or list(range(len(q))))[-1]
+    values = [1.0 if a == action else (0.0 if m else -np.inf) for a, m in enumerate(mask)]
+    soft = EpsilonGreedy(len(q), np.random.default_rng(seed)).soft
+    choose = EpsilonGreedy(len(q), np.random.default_rng(seed)).choose
+    assert [soft(action, epsilon, available) for _ in range(500)] == [
+        choose(values, epsilon, available) for _ in range(500)]
+
+
 def test_ties_by_hand():
     """Two of three actions tied for the best, epsilon = 0.3: 0.1 + 0.35 each for them, 0.1 for the third;
     the deterministic greedy policy takes the lowest tied index."""

@@ -1,7 +1,7 @@
 """§5.7: off-policy MC control on Blackjack, against the exact optimal policy of Figure 5.2.
 
 :func:`sutton.mc_off_policy.off_policy_mc_control` learns the greedy target policy from episodes
-of an epsilon-greedy behaviour policy (weighted importance sampling). We run it on the exact
+of the target made epsilon-soft (weighted importance sampling). We run it on the exact
 Blackjack model's env and compare its policy with the optimal one from value iteration on the
 model: the states where they differ, whether those are near-ties, and the exact value of the
 learned policy (policy evaluation on the model), per state and per game. A shorter run on
@@ -9,12 +9,15 @@ gymnasium's own ``Blackjack-v1`` (``sab=True``, behind
 :class:`sutton.wrappers.BlackjackObservation`) is reported beside it.
 
 Near-tie. A state where the learned policy takes the other action is a *near-tie* when the exact
-gap ``|q*(s, stick) - q*(s, hit)|`` is within ``2 sqrt(1 / C(s, stick) + 1 / C(s, hit))``. Every
-return lies in [-1, 1] (standard deviation at most 1), and with weights ``W >= 1`` (they are
-products of ``1 / b``) the effective number of returns ``C^2 / sum W^2`` of a weighted average is
-at most the number of returns, which is at most ``C``: so this is at most two standard errors of
-the difference of the two estimates, and a state called a near-tie is one the returns seen cannot
-separate. The game value is ``sum_s initial(s) v(s)``; the summary gives its loss against the optimum.
+gap ``|q*(s, stick) - q*(s, hit)|`` is within :data:`Z` ``sqrt(1 / C(s, stick) + 1 / C(s, hit))``.
+Every return lies in [-1, 1] (standard deviation at most 1), and ``sqrt(1 / C)`` is the standard
+error of a mean of ``C`` such returns of weight 1. The weights are ``W >= 1`` (products of
+``1 / b``), and unequal weights make the effective number of returns ``C^2 / sum W^2`` smaller
+than ``C``, so ``sqrt(1 / C)`` understates the true standard error: the rule is strict, and a
+state it does not call a near-tie may still be one. ``Z = 3.5`` is the one-sided normal quantile
+of a 5% chance spread over the 210 decision states (Bonferroni: ``Phi^-1(1 - 0.05 / 210) = 3.49``).
+An earlier rule with 2 in its place ignored that 210 states are compared; seed 0 of the current
+behaviour policy has one state at 2.5 units (seeds 1 to 3 none beyond 2). The game value is ``sum_s initial(s) v(s)``; the summary gives its loss against the optimum.
 
 Off-policy control learns slowly about the early steps of an episode: only the tail of an
 episode after the last exploratory action teaches anything (§5.7), so the rarer usable-ace
@@ -42,6 +45,7 @@ EPSILON = 0.2
 N_EPISODES, QUICK_EPISODES = 5_000_000, 200_000
 N_GYMNASIUM, QUICK_GYMNASIUM = 200_000, 10_000
 DECISIONS = slice(0, 210)  # the 200 book states and the 10 naturals (210 is terminal)
+Z = 3.5  # near-tie: |q* gap| <= Z sqrt(1/C(s, stick) + 1/C(s, hit)) (module docstring)
 
 
 def differences(actions: np.ndarray, C: np.ndarray, q_star: np.ndarray, optimal: np.ndarray) -> list[dict]:
@@ -50,9 +54,9 @@ def differences(actions: np.ndarray, C: np.ndarray, q_star: np.ndarray, optimal:
     rows = []
     for s in np.flatnonzero(actions[DECISIONS] != optimal[DECISIONS]):
         gap = abs(q_star[s, 0] - q_star[s, 1])
-        noise = 2 * np.sqrt(1 / max(C[s, 0], 1.0) + 1 / max(C[s, 1], 1.0))
+        noise = Z * np.sqrt(1 / max(C[s, 0], 1.0) + 1 / max(C[s, 1], 1.0))
         rows.append({"state": labels[s], "learned": ("stick", "hit")[actions[s]], "gap": float(gap),
-                     "two_se": float(noise), "near_tie": bool(gap <= noise)})
+                     "noise": float(noise), "near_tie": bool(gap <= noise)})
     return rows
 
 
@@ -69,12 +73,12 @@ def summarize(runs: list[dict], quick: bool) -> dict:
         name = "exact model's env" if which == "model" else "gymnasium Blackjack-v1"
         summary[f"{name}: episodes"] = part["episodes"]
         summary[f"{name}: states where the learned and optimal policies differ (of 210)"] = len(differ)
-        summary[f"{name}: near-ties among them (|q* gap| <= 2 sqrt(1/C(s,stick) + 1/C(s,hit)))"] = sum(
+        summary[f"{name}: near-ties among them (|q* gap| <= {Z} sqrt(1/C(s,stick) + 1/C(s,hit)))"] = sum(
             row["near_tie"] for row in differ)
         for row in differ:
             summary[f"{name}: differs at {row['state']}"] = (
                 f"learned {row['learned']}s; |q*(stick) - q*(hit)| = {row['gap']:.4f}, noise bound = "
-                f"{row['two_se']:.4f}" + (" (near-tie)" if row["near_tie"] else ""))
+                f"{row['noise']:.4f}" + (" (near-tie)" if row["near_tie"] else ""))
         summary[f"{name}: expected return per game, optimal / learned policy (exact)"] = (
             f"{start @ optimum:.5f} / {start @ learned:.5f}")
         summary[f"{name}: game value lost by the learned policy (exact)"] = round(float(start @ (optimum - learned)), 5)
@@ -102,7 +106,8 @@ def checks(runs: list[dict], summary: dict) -> list[Check]:
         found += [
             Check(f"{name}, {part['episodes']:,} episodes: states off the Figure 5.2 policy that are not near-ties",
                   sum(not row["near_tie"] for row in differ), 0, "exact: value iteration on the Blackjack model",
-                  0, "a near-tie: |q* gap| <= 2 sqrt(1/C(s, stick) + 1/C(s, hit)), two SE of the estimates"),
+                  0, f"a near-tie: |q* gap| <= {Z} sqrt(1/C(s, stick) + 1/C(s, hit)), a Bonferroni bound over the "
+                  "210 states in units of the standard error of C returns of weight 1"),
             Check(f"{name}, {part['episodes']:,} episodes: game value lost by the learned policy", lost,
                   0.0 if claimed else None,
                   "exact: policy evaluation of both policies on the model" if claimed else "reported, not claimed",

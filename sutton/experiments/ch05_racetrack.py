@@ -1,38 +1,36 @@
 """Exercise 5.12: off-policy MC control on the two racetracks of Figure 5.5, checked against value iteration.
 
-For each track, off-policy Monte Carlo control (§5.7, weighted importance sampling, an
-epsilon-greedy behaviour policy with epsilon = 0.1) learns from episodes of
+For each track, off-policy Monte Carlo control (§5.7, weighted importance sampling, the target
+made epsilon-soft as the behaviour policy, epsilon = 0.1) learns from episodes of
 :class:`sutton.models.RacetrackEnv` with the exercise's noise (both increments zero with
 probability 0.1). Value iteration on the exact model (:func:`sutton.models.racetrack`) gives
-the optimum. The check: the learned greedy policy's *exact* expected number of steps from the
-starting line (evaluated on the model, not sampled) beside the optimal one. As the exercise
-asks, the figure shows trajectories of the learned policy from several start cells with the
-noise turned off, beside those of the value-iteration policy.
+the optimum. The checks: the learned greedy policy finishes from every start cell, and its
+*exact* expected number of steps from the starting line (evaluated on the model, not sampled)
+beside the optimal one. As the exercise asks, the figure shows trajectories of the learned
+policy from several start cells with the noise turned off, beside those of the value-iteration
+policy.
 
-Initial values. Every return is negative (-1 per step), so ``Q_init = 0`` is optimistic: the
-behaviour policy then prefers untried actions and the early episodes run for thousands of steps
-each. ``Q_init = -100``, below any return the tracks produce in
-practice, makes the behaviour follow what it has learned apart from its epsilon exploration.
+Settings, and why (measured on track 1; docs/chapter5.md has the numbers). Weighted importance
+sampling keeps ``Q(s, a)`` at the weighted mean of the returns seen, so a few returns with
+enormous weights fix an estimate for good, and the greedy target can then keep the car at rest
+on the starting line forever (its stay-at-rest actions estimated from later, better returns).
+Two things make the weights enormous, and both settings below remove one:
 
-Why it does not learn (measured; docs/chapter5.md has the numbers). Weighted importance sampling
-keeps ``Q(s, a)`` at the weighted mean of the returns seen, and the weights of the first episodes
-are enormous: while a state is new, every first update makes the action taken the greedy one, so
-the walk goes on and divides ``W`` by ``b(A_t|S_t)``, 1/9 for tied actions and 0.1/9 for an
-exploratory one. In an instrumented copy of the box (bit-identical ``Q`` and ``C``) the first 1% of
-the episodes contribute all but a fraction below 1e-6 of the total weight. The estimates of the
-optimal moves at the start cells stay near those early, poor returns (3 to 14 steps too low in the
-default run, with ``C`` of 2e5 to 2e17), and an action that keeps the car at rest, estimated from
-later and better returns, can beat them. Once it is greedy it is not updated again: the car can
-only leave the cell by a non-greedy move, where every walk stops, unless that move's update lifts
-its estimate above the waiting one, and those are the stuck estimates. The summary lists, for
-each such cell, both estimates beside their exact values. Tried on track 1 (20,000 episodes), all
-still waiting at some start cell: ``Q_init`` of -20, -30, -50 and -1e6, a behaviour whose greedy
-action breaks ties as the target does, time limits of 40 and 100 steps; and, optimistic for the
-moves (0) but not for staying at rest, 10,000 episodes took 5 minutes and still did not finish. Outside the exercise's
-rules, with the actions that keep the car at rest taken away at the start cells, the policy
-finishes but stays far from the optimum (14.5 to 19.8 expected steps against 11.8 for ``Q_init``
-of -15 to -1e6 and epsilon 0.05 to 0.2; 16.5, 14.6, 14.8, 16.6 and 14.5 after 25,000 to 400,000
-episodes: no trend).
+* a behaviour whose greedy part splits ties among tied actions: in a state still at ``Q_init``
+  the target's action then has probability about 1/9 under b, and the walk multiplies ``W`` by 9
+  at every such state. The package's behaviour is the target itself made epsilon-soft, so on the
+  target's actions ``W`` grows by ``1 / (1 - epsilon + epsilon / 9)`` only;
+* long episodes: ``W`` grows geometrically along a walk, so the early, long, poor episodes
+  outweigh everything after them. A time limit of :data:`TIME_LIMIT` steps per episode (about
+  3.4 times the optimal 11.8; a cut-off episode starts its walk from ``max_a Q(S_T, a)``, the
+  box's rule for truncation) bounds the walks. ``Q_init`` is ``-TIME_LIMIT``, pessimistic: no
+  untried action looks better than a tried one.
+
+With either alone the greedy policy still waits forever at some start cell (20,000 to 200,000
+episodes, seed 0; ``Q_init`` of -100 and -40; time limits of 40 and 80); with both it finishes from
+every start cell in every seed tried, but not optimally: the excess falls slowly with more
+episodes. Outside the exercise's rules, the episode-long walks of an optimistic ``Q_init = 0``
+never find the finish (episodes grow to thousands of steps).
 
 Evaluating the learned policy. Where Monte Carlo never saw a state its greedy action is
 arbitrary, and may never end the episode; such states do not matter if the policy never
@@ -58,12 +56,13 @@ from sutton.mc_off_policy import off_policy_mc_control
 from sutton.mdp import TabularMDP
 from sutton.models import RACETRACK_ACTIONS, RACETRACKS, RacetrackEnv, racetrack
 
-N_EPISODES = 200_000
-QUICK_EPISODES = 2_000
+N_EPISODES = 1_000_000
+QUICK_EPISODES = 10_000
 EPSILON = 0.1
-Q_INIT = -100.0
+TIME_LIMIT = 40  # steps per training episode (a cut-off episode bootstraps from max_a Q(S_T, a))
+Q_INIT = -float(TIME_LIMIT)
 TRAJECTORY_STEPS = 100  # a noise-free trajectory that has not finished by then is drawn as it is
-BLOCK = 1_000  # episodes per point of the learning curve
+BLOCK = 5_000  # episodes per point of the learning curve
 
 
 def expected_steps(mdp: TabularMDP, actions: np.ndarray, fallback: np.ndarray) -> np.ndarray | None:
@@ -108,7 +107,7 @@ def _run_track(track: int, seed: int, n_episodes: int) -> dict:
     vi_seconds = time.perf_counter() - start
     start = time.perf_counter()
     result = off_policy_mc_control(RacetrackEnv(track), gamma=1.0, n_episodes=n_episodes, epsilon=EPSILON,
-                                   seed=seed, Q_init=Q_INIT)
+                                   seed=seed, Q_init=Q_INIT, max_episode_steps=TIME_LIMIT)
     mc_seconds = time.perf_counter() - start
     learned = result.policy.argmax(axis=1)
     steps = expected_steps(mdp, learned, optimum.actions)
@@ -131,6 +130,7 @@ def _run_track(track: int, seed: int, n_episodes: int) -> dict:
         "optimal_steps_by_start": (-optimum.V[starts]).tolist(),
         "learned_steps_by_start": None if steps is None else steps[starts].tolist(),
         "max_C": float(result.C.max()),
+        "stuck_states": int((_reached(mdp, learned) & ~_can_finish(mdp, learned)).sum()),
         "start_cells_at_rest_for_good": [list(mdp.labels[s][:2]) for s in starts
                                          if all(d <= 0 for d in RACETRACK_ACTIONS[learned[s]])],
         "at_rest_estimates": [_estimates_at(mdp, result, optimum, s) for s in starts
@@ -153,6 +153,10 @@ def summarize(runs: list[dict], quick: bool) -> dict:
             data["optimal_steps"], 3)
         summary[f"{name}: expected steps of the learned greedy policy (exact, on the model)"] = (
             "never finishes from some reached state" if learned is None else round(learned, 3))
+        by_seed = [run["tracks"][data["track"] - 1]["learned_steps"] for run in runs]
+        if len(runs) > 1:
+            summary[f"{name}: the same, seeds 0 to {len(runs) - 1}"] = [
+                "never finishes" if steps is None else round(steps, 3) for steps in by_seed]
         if learned is not None:
             summary[f"{name}: excess over the optimum"] = f"{learned - data['optimal_steps']:.3f} steps " \
                 f"({100 * (learned / data['optimal_steps'] - 1):.1f}%)"
@@ -184,6 +188,11 @@ def checks(runs: list[dict], summary: dict) -> list[Check]:
     for data in runs[0]["tracks"]:
         track, layout = data["track"], RACETRACKS[data["track"]]
         learned = data["learned_steps"]
+        found.append(Check(
+            f"track {track}: states that the greedy policies learned by off-policy MC control (seeds 0 to "
+            f"{len(runs) - 1}) reach from the starting line and can never finish from (a car kept at rest, or a loop)",
+            sum(run["tracks"][track - 1]["stuck_states"] for run in runs), 0,
+            "exact: each policy's reachable states and their outcomes on the exact model", 0.0, "a count: exact"))
         found.append(Check(
             f"track {track}: expected steps from the starting line of the greedy policy learned by off-policy MC "
             f"control ({data['episodes']:,} episodes, seed {runs[0]['seed']}; infinite: it never finishes from some "
@@ -249,18 +258,20 @@ def plot(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
     ax.set_yscale("log")
     ax.set_xlabel("episodes")
     ax.set_ylabel(f"mean episode length (blocks of {BLOCK:,})")
-    ax.set_title("Off-policy MC control on the racetracks: episode lengths of the epsilon-greedy behaviour", fontsize=9)
+    ax.set_title(f"Off-policy MC control on the racetracks: episode lengths of the epsilon-soft behaviour "
+                 f"(time limit {TIME_LIMIT})", fontsize=9)
     ax.legend(fontsize=7)
     files.append(save(fig, out_dir / "racetrack_learning.png"))
     return files
 
 
-@experiment("book-5.12-racetrack", chapter=5, summarize=summarize, plot=plot, checks=checks)
+@experiment("book-5.12-racetrack", chapter=5, summarize=summarize, plot=plot, checks=checks, seeds=3)
 def run(seed: int, quick: bool) -> dict:
     """Exercise 5.12: off-policy MC control on the racetracks of Figure 5.5, against value iteration
 
-    Off-policy Monte Carlo control (weighted importance sampling, epsilon-greedy behaviour with epsilon = 0.1,
-    Q_init = -100) for 200,000 episodes on each track with the exercise's noise; the learned greedy policy's exact
+    Off-policy Monte Carlo control (weighted importance sampling, the target made epsilon-soft with epsilon = 0.1 as
+    the behaviour, Q_init = -40, training episodes cut off after 40 steps) for 1,000,000 episodes on each track
+    with the exercise's noise, seeds 0 to 2; the learned greedy policy's exact
     expected steps from the starting line beside value iteration's optimum on the exact model, and noise-free
     trajectories of both policies from several start cells.
     """
