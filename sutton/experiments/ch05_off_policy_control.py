@@ -17,7 +17,8 @@ than ``C``, so ``sqrt(1 / C)`` understates the true standard error: the rule is 
 state it does not call a near-tie may still be one. ``Z = 3.5`` is the one-sided normal quantile
 of a 5% chance spread over the 210 decision states (Bonferroni: ``Phi^-1(1 - 0.05 / 210) = 3.49``).
 An earlier rule with 2 in its place ignored that 210 states are compared; seed 0 of the current
-behaviour policy has one state at 2.5 units (seeds 1 to 3 none beyond 2). The game value is ``sum_s initial(s) v(s)``; the summary gives its loss against the optimum.
+behaviour policy has one state at 2.5 units (seeds 1 to 3 none beyond 2). The game value is
+``sum_s initial(s) v(s)``; the summary gives its loss against the optimum.
 
 Off-policy control learns slowly about the early steps of an episode: only the tail of an
 episode after the last exploratory action teaches anything (§5.7), so the rarer usable-ace
