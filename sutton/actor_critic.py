@@ -98,7 +98,7 @@ def one_step_actor_critic(
     the grouping of :func:`actor_critic_traces`, so that with both lambdas 0 the two give the same bits.
 
     For the package's linear actor and critic on ``per_action_features`` and ``state_features``
-    a private fast path runs these steps (the same bits, about three times faster: see the
+    a private fast path runs these steps (the same bits, about 3.5 times faster on CartPole-v1: see the
     Chapter 13 page's Speed section); an exercise solution does not need one.
 
     Set-up and episode ends (:class:`ActorCriticRun` does the plumbing, in this order):
