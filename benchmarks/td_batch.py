@@ -3,10 +3,13 @@
 On cliff walking (epsilon 0.1, alpha 0.5, Q = 0), for Sarsa, Q-learning and Expected Sarsa, side
 by side in one process, each number the median of the repeats:
 
-* **per-run loop**: ``sutton.td.<method>(mdp.to_env(), ...)`` for several runs one after the
-  other, the way an experiment without the engine runs them;
+* **per-run loop**: ``sutton.td.<method>(env, ..., seed=i)`` for several runs one after the
+  other on one env built before the clock starts, the way an experiment without the engine runs
+  them (the box seeds the env at its first reset, so a run's results are those of a fresh env;
+  an earlier version built an env per run inside the timing, which cost the loop about a sixth
+  of its rate and flattered the ratio);
 * **engine**: ``sutton.td_batch.<method>_runs(mdp, R, ...)`` with R runs stepped together, for
-  the batch sizes Figure 6.3 uses (50,000 interim runs are cut into chunks of 8,192 inside;
+  the batch sizes Figure 6.3 uses (50,000 interim runs are cut into 7 chunks of 7,143 inside;
   100 asymptotic runs, ten step sizes of ten runs, in one batch);
 * **Figure 6.3's asymptotic batch**: the engine on ten runs of each step size 0.1 .. 1.0 together,
   1,000 episodes (the full figure runs 100,000): Sarsa's runs with alpha = 1 have long episodes and
@@ -14,7 +17,9 @@ by side in one process, each number the median of the repeats:
 
 A run-step is one step of one run (one update). Rates are run-steps per CPU second
 (``time.process_time``: the other processes of a shared machine do not count). The issue's
-target: the engine at >= 20x the per-run loop.
+target: the engine at >= 20x the per-run loop. Compare ratios from one run of this script only
+(the machine's speed moves by a tenth from hour to hour); docs/chapter6.md has the last
+measurement and where a step's time goes.
 
 Run: ``python benchmarks/td_batch.py [--repeats 3] [--quick]``.
 """
@@ -34,13 +39,12 @@ METHODS = ("sarsa", "q_learning", "expected_sarsa")
 
 
 def loop_rate(method: str, n_runs: int) -> float:
-    """Run-steps per CPU second of the box, ``n_runs`` runs one after the other."""
-    mdp = cliff_walking()
+    """Run-steps per CPU second of the box, ``n_runs`` runs one after the other on one env."""
+    env = cliff_walking().to_env()
     box = getattr(td, method)
     start, steps = time.process_time(), 0
     for seed in range(n_runs):
-        steps += int(box(mdp.to_env(), alpha=ALPHA, epsilon=EPSILON, n_episodes=EPISODES, seed=seed)
-                     .episode_lengths.sum())
+        steps += int(box(env, alpha=ALPHA, epsilon=EPSILON, n_episodes=EPISODES, seed=seed).episode_lengths.sum())
     return steps / (time.process_time() - start)
 
 

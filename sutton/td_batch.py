@@ -85,6 +85,8 @@ __all__ = [
 _BLOCK_BYTES = 16 * 2**20
 #: Runs stepped together at most; more are run chunk after chunk (the arrays of a chunk stay in the CPU's caches).
 _CHUNK_ROWS = 8192
+#: Runs whose uniforms are drawn into one scratch array before it is transposed into the block (:class:`_Uniforms`).
+_DRAW_ROWS = 256
 #: When this few runs of a batch are still going, each is finished alone in plain Python (:func:`_finish_one_by_one`).
 _TAIL_ROWS = 24
 
@@ -427,31 +429,53 @@ class _Uniforms:
     """Each run's own stream of uniforms, drawn in blocks; every run takes ``width`` of them at every step.
 
     Run ``i`` (``first_run`` counted) draws from ``default_rng(SeedSequence(entropy, spawn_key=(i,)))``,
-    so its stream depends on the seed and ``i`` only. ``next()`` gives the ``(n_rows, width)``
-    uniforms of one step; ``keep(rows)`` drops the runs that left the batch.
+    so its stream depends on the seed and ``i`` only. ``next()`` gives the ``(width, n_rows)``
+    uniforms of one step (row ``c``: every run's ``c``-th uniform of the step, contiguous, so the
+    step's operations read them in order); ``keep(rows)`` drops the runs that left the batch.
+    The block is stored step by step (``(steps, width, n_rows)``); each run's generator fills its
+    ``steps * width`` numbers into a scratch row, :data:`_DRAW_ROWS` runs at a time, transposed
+    into the block: the same numbers, in each run's order.
     """
 
     def __init__(self, seed: int | None, first_run: int, n_runs: int, width: int) -> None:
-        root = np.random.SeedSequence(seed)
-        self.generators = [np.random.default_rng(np.random.SeedSequence(root.entropy, spawn_key=(first_run + i,)))
-                           for i in range(n_runs)]
+        self.generators = _generators(np.random.SeedSequence(seed).entropy, first_run, n_runs)
         self.width = max(1, width)
         self.steps = int(np.clip(_BLOCK_BYTES // (8 * self.width * n_runs), 16, 4096))
-        self._block = np.empty((n_runs, self.steps * self.width))
+        self._store = np.empty((self.steps, self.width, n_runs))  # the block: its first n_rows columns
+        self._block = self._store
         self._next = self.steps
+        self._scratch = np.empty((min(n_runs, _DRAW_ROWS), self.steps * self.width))
 
     def next(self) -> np.ndarray:
         if self._next == self.steps:
-            for generator, row in zip(self.generators, self._block):
-                generator.random(out=row)
-            self._next = 0
-        j = self._next * self.width
+            self._draw()
         self._next += 1
-        return self._block[:, j:j + self.width]
+        return self._block[self._next - 1]
+
+    def _draw(self) -> None:
+        """The next ``steps`` steps of every run."""
+        n = len(self.generators)
+        block = self._store.reshape(self.steps * self.width, -1)[:, :n]
+        for lo in range(0, n, _DRAW_ROWS):
+            scratch = self._scratch[:min(_DRAW_ROWS, n - lo)]
+            for generator, row in zip(self.generators[lo:lo + _DRAW_ROWS], scratch):
+                generator.random(out=row)
+            block[:, lo:lo + len(scratch)] = scratch.T
+        self._next = 0
 
     def keep(self, rows: np.ndarray) -> None:
         self.generators = [self.generators[i] for i in rows]
-        self._block = self._block[rows]
+        self._store[self._next:, :, :rows.size] = self._block[self._next:, :, rows]  # (the steps not taken yet)
+        self._block = self._store[:, :, :rows.size]
+
+    def rest(self, i: int) -> list:
+        """Row ``i``'s uniforms of the block not taken yet, in its stream's order (for :func:`_finish_run`)."""
+        return self._block[self._next:, :, i].reshape(-1).tolist()
+
+
+def _generators(entropy: int, first_run: int, n_runs: int) -> list[np.random.Generator]:
+    """``default_rng(SeedSequence(entropy, spawn_key=(first_run + i,)))`` for ``i < n_runs``: run ``k``'s own stream."""
+    return [np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(first_run + i,))) for i in range(n_runs)]
 
 
 # ---------------------------------------------------------------------------- argument checks
@@ -490,29 +514,43 @@ def _initial_table(values, shape: tuple, n_runs: int, name: str) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- the control engine
-def _epsilon_greedy(q: np.ndarray, u: np.ndarray, epsilon: float, n_available: np.ndarray) -> np.ndarray:
+def _epsilon_greedy(q: np.ndarray, u: np.ndarray, epsilon: float, n_available: np.ndarray | int,
+                    best: np.ndarray | None = None) -> np.ndarray:
     """One epsilon-greedy action per row of ``q`` (``-inf`` for missing actions), one uniform ``u`` per row.
 
     ``u < epsilon``: explore, action ``floor(u / epsilon * n_available)``; otherwise the
     ``floor((u - epsilon) / (1 - epsilon) * k)``-th of the ``k`` actions tied for the max
-    (:func:`_greedy_ties`). The exploring rows are a subset (a tenth of them for epsilon = 0.1).
+    (:func:`_greedy_ties`; ``best``: the rows' maxima when the caller has them). The tied and the
+    exploring rows are subsets (a tenth of them for epsilon = 0.1).
     """
-    A, n_ties, kth = _greedy_ties(q)
-    tied = np.flatnonzero(n_ties > 1)
+    A, tied, n, kth = _greedy_ties(q, best)
     if tied.size:
         v = (u[tied] - epsilon) / (1.0 - epsilon) if epsilon < 1 else u[tied]
-        n = n_ties[tied]
-        A[tied] = kth(tied, np.minimum((v * n).astype(np.intp), n - 1))
+        A[tied] = kth(np.minimum((v * n).astype(np.intp), n - 1))
     if epsilon > 0:
-        explore = np.flatnonzero(u < epsilon)
+        explore = (u < epsilon).nonzero()[0]  # (nonzero: a little faster than flatnonzero)
         n = n_available[explore] if isinstance(n_available, np.ndarray) else n_available
         A[explore] = np.minimum((u[explore] / epsilon * n).astype(np.intp), n - 1)
     return A
 
 
+class _TieTables(NamedTuple):
+    """For every set of tied actions, a bit pattern of ``width`` bits: its first action, its size, whether it has
+    more than one action, its j-th action (at ``code * width + j``); and the multiplier that reads the pattern."""
+
+    width: int
+    first: np.ndarray
+    count: np.ndarray
+    multi: np.ndarray
+    kth: np.ndarray
+    kind: type
+    magic: np.unsignedinteger
+    shift: np.unsignedinteger
+
+
 @lru_cache(maxsize=None)
-def _tie_tables(width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For every set of tied actions (a bit pattern of ``width`` bits): its first action, its size, its j-th action."""
+def _tie_tables(width: int) -> _TieTables:
+    """The :class:`_TieTables` of ``width`` (4 or 8) actions."""
     codes = np.arange(2**width)
     bits = (codes[:, None] >> np.arange(width)) & 1
     first = np.where(bits.any(axis=1), bits.argmax(axis=1), 0).astype(np.intp)
@@ -520,12 +558,16 @@ def _tie_tables(width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for code, row in enumerate(bits):
         actions = np.flatnonzero(row)
         kth[code, :len(actions)] = actions
-    return first, bits.sum(axis=1).astype(np.intp), kth.reshape(-1)
+    count = bits.sum(axis=1).astype(np.intp)
+    kind, shift = (np.uint32, 24) if width == 4 else (np.uint64, 56)
+    magic = kind(sum(1 << (shift - 7 * j) for j in range(width)))
+    return _TieTables(width, first, count, count > 1, kth.reshape(-1), kind, magic, kind(shift))
 
 
-def _greedy_ties(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, Callable[[np.ndarray, np.ndarray], np.ndarray]]:
-    """``(first, count, kth)``: each row's first greedy action, how many actions tie for its max, and
-    ``kth(rows, j)``, the ``j``-th (from 0) tied action of each of ``rows``.
+def _greedy_ties(q: np.ndarray, best: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                          Callable[[np.ndarray], np.ndarray]]:
+    """``(first, tied, n, kth)``: each row's first greedy action; the rows where ``n > 1`` actions tie
+    for the max, and their ``n``; ``kth(j)``, the ``j``-th (from 0) tied action of each of those rows.
 
     With at most 8 actions the tied actions of a row are read as one number: the booleans
     ``q == max`` are 4 or 8 bytes of 0 and 1, which one multiplication gathers into the top byte
@@ -533,28 +575,36 @@ def _greedy_ties(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, Callable[[np.nd
     numpy reduces along a short last axis slowly; this is a few operations per row.
     """
     n_rows, n_A = q.shape
-    best = _row_max(q)
+    if best is None:
+        best = _row_max(q)
     if n_A > 8:
         ties = q == best[:, None]
-        return ties.argmax(axis=1), ties.sum(axis=1), lambda rows, j: (ties[rows].cumsum(axis=1) > j[:, None]).argmax(1)
-    width = 4 if n_A <= 4 else 8
+        n_ties = ties.sum(axis=1)
+        tied = np.flatnonzero(n_ties > 1)
+        return (ties.argmax(axis=1), tied, n_ties[tied],
+                lambda j: (ties[tied].cumsum(axis=1) > j[:, None]).argmax(1))
+    tables = _tie_tables(4 if n_A <= 4 else 8)
+    width = tables.width
     if n_A == width and q.flags.c_contiguous:
         ties = (q.reshape(-1) == best.repeat(n_A)).reshape(n_rows, n_A)  # (faster than broadcasting best[:, None])
     else:
         ties = np.zeros((n_rows, width), dtype=bool)
         ties[:, :n_A] = q == best[:, None]
-    kind, shift = (np.uint32, 24) if width == 4 else (np.uint64, 56)
-    magic = kind(sum(1 << (shift - 7 * j) for j in range(width)))
-    code = ((ties.view(kind).reshape(-1) * magic) >> kind(shift)).astype(np.intp)
-    first, count, kth = _tie_tables(width)
-    return first.take(code), count.take(code), lambda rows, j: kth.take(code[rows] * width + j)
+    code = ties.view(tables.kind).reshape(-1) * tables.magic
+    code >>= tables.shift
+    code = code.astype(np.intp)
+    tied = tables.multi.take(code).nonzero()[0]
+    code_tied = code[tied]
+    return tables.first.take(code), tied, tables.count.take(code_tied), lambda j: tables.kth.take(code_tied * width + j)
 
 
 def _row_max(q: np.ndarray) -> np.ndarray:
     """The max of each row of ``q`` (column by column)."""
-    best = q[:, 0]
-    for a in range(1, q.shape[1]):
-        best = np.maximum(best, q[:, a])
+    if q.shape[1] == 1:
+        return q[:, 0].copy()
+    best = np.maximum(q[:, 0], q[:, 1])
+    for a in range(2, q.shape[1]):
+        np.maximum(best, q[:, a], out=best)
     return best
 
 
@@ -566,13 +616,15 @@ def _row_sum(q: np.ndarray) -> np.ndarray:
     return total
 
 
-def _expected_value(q: np.ndarray, epsilon: float, model: _Model, S: np.ndarray) -> np.ndarray:
-    """``sum_a pi(a|S) Q(S, a)`` for the epsilon-greedy pi of each row, in the box's order of operations."""
+def _expected_value(q: np.ndarray, epsilon: float, model: _Model, S: np.ndarray,
+                    best: np.ndarray | None = None) -> np.ndarray:
+    """``sum_a pi(a|S) Q(S, a)`` for the epsilon-greedy pi of each row, in the box's order of operations (``best``:
+    the rows' maxima, when the caller has them)."""
     if model.all_actions:
         explore = epsilon / q.shape[1] * _row_sum(q)
     else:
         explore = epsilon * _row_sum(np.where(model.mask[S], q, 0.0)) / model.n_available[S]
-    return explore + (1.0 - epsilon) * _row_max(q)
+    return explore + (1.0 - epsilon) * (_row_max(q) if best is None else best)
 
 
 def _control(algorithm: str, method: str, mdp, n_runs, alpha, gamma, epsilon, n_episodes, seed, Q_init,
@@ -585,8 +637,9 @@ def _control(algorithm: str, method: str, mdp, n_runs, alpha, gamma, epsilon, n_
     Q_out = np.ascontiguousarray(np.where(model.mask, Q, -np.inf))
     returns = np.zeros((n_runs, n_episodes))
     lengths = np.zeros((n_runs, n_episodes), dtype=np.int64)
-    for lo in range(0, n_runs, _CHUNK_ROWS):  # runs are independent: a chunk's results are those of one big batch
-        chunk = slice(lo, min(n_runs, lo + _CHUNK_ROWS))
+    size = -(-n_runs // -(-n_runs // _CHUNK_ROWS))  # chunks of (nearly) equal size, at most _CHUNK_ROWS
+    for lo in range(0, n_runs, size):  # runs are independent: a chunk's results are those of one big batch
+        chunk = slice(lo, min(n_runs, lo + size))
         _control_runs(algorithm, method, model, Q_out[chunk], alpha[chunk], gamma, epsilon, n_episodes, limit,
                       seed, first_run + lo, returns[chunk], lengths[chunk])
     return TDControlRuns(Q=Q_out, episode_returns=returns, episode_lengths=lengths,
@@ -606,6 +659,8 @@ class _Runs:
                  lengths: np.ndarray) -> None:
         self.algorithm, self.n_episodes, self.limit = algorithm, n_episodes, limit
         self.returns, self.lengths = returns, lengths
+        self._flat = returns.reshape(-1), lengths.reshape(-1)  # (views: the arrays are C-contiguous rows)
+        assert all(np.shares_memory(flat, whole) for flat, whole in zip(self._flat, (returns, lengths)))
         self.endless = envs.MAX_EPISODE_STEPS  # read when the function runs (the tests lower it)
         self.rows = np.arange(n_runs)  # the run of each row
         self.k = np.zeros(n_runs, dtype=np.int64)  # episodes finished
@@ -633,8 +688,9 @@ class _Runs:
         if not e.size:
             return None
         record = e[k[e] < self.n_episodes]
-        self.returns[self.rows[record], k[record]] = self.G[record]
-        self.lengths[self.rows[record], k[record]] = t[record]
+        where = self.rows[record] * self.n_episodes + k[record]  # (run, episode) in the flattened arrays
+        self._flat[0][where] = self.G[record]
+        self._flat[1][where] = t[record]
         k[e] += 1
         self.G[e] = 0.0
         self.t_ended = t[e]  # the lengths of the episodes that just ended, row by row of e
@@ -681,7 +737,10 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
 
     Each row of the arrays is one run. ``q`` holds every run's row ``Q(S, .)`` of its current
     state (for Double Q-learning, ``Q1(S, .) + Q2(S, .)``), carried from the step before: the
-    target's row ``Q(S', .)`` becomes it, patched where the update changed it (when S' = S).
+    target's row ``Q(S', .)`` becomes it, patched where the update changed it (when S' = S); so
+    ``Q(S, A)`` is read from ``q``, not from the tables. The tables keep a table per run of the
+    chunk: dropping finished runs cuts the step's arrays only (``offset`` points each row at its
+    run's table).
     """
     n_runs, n_S, n_A = Q_out.shape
     sarsa, double = method == "sarsa", method == "double_q_learning"
@@ -692,7 +751,7 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
     outcome_column, start_column, width = model.columns(1 + double + restart_column)
     uniforms = _Uniforms(seed, first_run, n_runs, width)
     runs = _Runs(algorithm, n_runs, n_episodes, limit, returns, lengths)
-    offset = np.arange(n_runs) * n_S  # row r's Q(s, .): row offset[r] + s of the tables as (-1, n_A)
+    offset = np.arange(n_runs) * n_S  # row r's Q(s, .): row offset[r] + s of the tables as (-1, n_A) (run rows[r])
     base = offset * n_A  # row r's Q(s, a): entry base[r] + s * n_A + a of the flattened tables
 
     def rows_of(S: np.ndarray, which: np.ndarray | slice = slice(None)) -> np.ndarray:
@@ -701,18 +760,19 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
         return found[0] if len(found) == 1 else found[0] + found[1]
 
     first = uniforms.next()
-    S = model.starts(None if start_column is None else first[:, start_column], n_runs)
+    S = model.starts(None if start_column is None else first[start_column], n_runs)
     q = rows_of(S)
+    best = None  # Q-learning and Expected Sarsa: the max of each row of q, found for the target of the step before
     if sarsa:  # Choose A from S using the policy derived from Q (epsilon-greedy)
-        A = _epsilon_greedy(q, first[:, 0], epsilon, model.available(S))
+        A = _epsilon_greedy(q, first[0], epsilon, model.available(S))
     while runs.rows.size:
         u = uniforms.next()
         if not sarsa:  # Choose A from S using the policy derived from Q (Q1 + Q2 for Double Q-learning)
-            A = _epsilon_greedy(q, u[:, 0], epsilon, model.available(S))
+            A = _epsilon_greedy(q, u[0], epsilon, model.available(S), best)
         SA = S * n_A + A
         cell = base + SA  # Q(S, A) of each row in the flattened tables
         # Take action A, observe R, S'
-        S_next, R, terminated = model.step(SA, None if outcome_column is None else u[:, outcome_column])
+        S_next, R, terminated = model.step(SA, None if outcome_column is None else u[outcome_column])
         e = runs.step(R, terminated)  # the rows whose episode ended (recorded); they start the next one below
         # Where each run is next: S', or the start of its next episode; and Q there (before the update)
         S_after, u_choice = _where_next(S_next, e, u, model, start_column, restart_column)
@@ -721,29 +781,33 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
             A_after = _epsilon_greedy(q_after, u_choice, epsilon, model.available(S_after))
         # The value of S' in the target: read in Q(S', .), which is q_after except where an episode was truncated
         if double:
-            value_next, old, heads = _double_q_target(tables, offset + S_next, cell, u[:, 1],
+            value_next, old, heads = _double_q_target(tables, offset + S_next, cell, u[1],
                                                       model.available(S_next))
         else:
-            old = tables[0].reshape(-1).take(cell)  # Q(S, A), as q holds it
-            value_next = _value(method, q_after, A_after if sarsa else None, epsilon, model, S_after)
+            old = q.reshape(-1).take(np.arange(0, q.size, n_A) + A)  # Q(S, A), as q holds it
+            best = None if sarsa else _row_max(q_after)  # (the next step's choice needs it too)
+            value_next = _value(method, q_after, A_after if sarsa else None, epsilon, model, S_after, best)
             cut = e[~terminated[e]] if e is not None and limit is not None else None
             if cut is not None and cut.size:  # truncated: the target still needs S' (and Sarsa an A' there)
                 q_cut = rows_of(S_next[cut], cut)
-                A_cut = _epsilon_greedy(q_cut, u[cut, 0], epsilon, model.available(S_next[cut])) if sarsa else None
+                A_cut = _epsilon_greedy(q_cut, u[0, cut], epsilon, model.available(S_next[cut])) if sarsa else None
+                value_next = value_next.copy()  # (for Q-learning it is best, which the next step needs)
                 value_next[cut] = _value(method, q_cut, A_cut, epsilon, model, S_next[cut])
         # Q(S, A) <- Q(S, A) + alpha [target - Q(S, A)], target = R (S' terminal) or R + gamma value(S')
         target = np.where(terminated, R, R + (value_next if gamma == 1.0 else gamma * value_next))  # (1 x = x)
-        new = old + alpha * (target - old)
+        new = np.subtract(target, old, out=target)  # (in place: old + alpha (target - old), the same doubles)
+        new *= alpha
+        new += old
         if double:
             tables[0].reshape(-1)[cell[heads]] = new[heads]
             tables[1].reshape(-1)[cell[~heads]] = new[~heads]
         else:
             tables[0].reshape(-1)[cell] = new
         # Q(S_after, .) changed where S_after = S; a new episode's A is chosen from the updated Q
-        same = np.flatnonzero(S_after == S)
+        same = (S_after == S).nonzero()[0]
         if same.size:
-            q_after[same, A[same]] = new[same] if not double else \
-                np.take(tables[0].reshape(-1), cell[same]) + np.take(tables[1].reshape(-1), cell[same])
+            _patch(q_after, best, same, A[same], new[same] if not double else
+                   np.take(tables[0].reshape(-1), cell[same]) + np.take(tables[1].reshape(-1), cell[same]))
             again = same[runs.t[same] == 0] if sarsa and e is not None else same[:0]  # t = 0: a new episode
             if again.size:  # a new episode starting where the update was
                 A_after[again] = _epsilon_greedy(q_after[again], u_choice[again], epsilon,
@@ -754,19 +818,31 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
             A = A_after
         if e is None:
             continue
-        finished = runs.finished(e)
-        Q_out[runs.rows[finished]] = sum(Q[finished] for Q in tables) / len(tables)  # Double Q: the mean
+        _record_finished(Q_out, tables, runs, runs.finished(e))
         if runs.remaining <= _TAIL_ROWS and not double:  # the last few runs: each alone is cheaper than the batch
             _finish_one_by_one(method, model, tables[0], S, A if sarsa else None, runs, uniforms, alpha, gamma,
                                epsilon, limit, Q_out, (outcome_column, start_column, restart_column))
             return
         keep = runs.compact()
-        if keep is not None:  # drop the finished runs from the batch
-            tables = [Q[keep] for Q in tables]
+        if keep is not None:  # drop the finished runs from the batch (the tables stay: rows index them by run)
             alpha, S, q, A = alpha[keep], S[keep], q[keep], A[keep]  # (A: Sarsa's next action)
-            offset = np.arange(keep.size) * n_S
+            best = None if best is None else best[keep]
+            offset = runs.rows * n_S
             base = offset * n_A
             uniforms.keep(keep)
+
+
+def _patch(q: np.ndarray, best: np.ndarray | None, rows: np.ndarray, A: np.ndarray, values: np.ndarray) -> None:
+    """Entry ``A`` of the ``rows`` of ``q`` becomes ``values`` (and ``best``, the rows' maxima, follows)."""
+    q.reshape(-1)[rows * q.shape[1] + A] = values
+    if best is not None:
+        best[rows] = _row_max(q[rows])
+
+
+def _record_finished(Q_out: np.ndarray, tables: list, runs: _Runs, finished: np.ndarray) -> None:
+    """The learned Q of the rows ``finished`` into ``Q_out`` (for Double Q-learning the mean of both tables)."""
+    if finished.size:
+        Q_out[runs.rows[finished]] = sum(Q[runs.rows[finished]] for Q in tables) / len(tables)
 
 
 class _OneRun:
@@ -842,8 +918,9 @@ def _finish_one_by_one(method: str, model: _Model, Q: np.ndarray, S: np.ndarray,
     """The runs of the batch still going, each finished alone by :class:`_OneRun`, from where the batch left it."""
     one = _OneRun(method, model, epsilon)
     for i in np.flatnonzero(runs.k < runs.n_episodes).tolist():
-        Q_out[runs.rows[i]] = _finish_run(one, Q[i].tolist(), int(S[i]), -1 if A is None else int(A[i]), i, runs,
-                                          uniforms, float(alpha[i]), gamma, limit, columns)
+        run = runs.rows[i]  # (the tables' row of batch row i)
+        Q_out[run] = _finish_run(one, Q[run].tolist(), int(S[i]), -1 if A is None else int(A[i]), i, runs, uniforms,
+                                 float(alpha[i]), gamma, limit, columns)
 
 
 def _finish_run(one: _OneRun, Q: list, S: int, A: int, i: int, runs: _Runs, uniforms: _Uniforms, alpha: float,
@@ -852,8 +929,8 @@ def _finish_run(one: _OneRun, Q: list, S: int, A: int, i: int, runs: _Runs, unif
     outcome_column, start_column, restart_column = columns
     sarsa, run = one.method == "sarsa", int(runs.rows[i])
     t, G, k = int(runs.t[i]), float(runs.G[i]), int(runs.k[i])
-    generator, block, width = uniforms.generators[i], uniforms._block[i], uniforms.width
-    position, stream = uniforms._next * width, block.tolist()
+    generator, width = uniforms.generators[i], uniforms.width
+    block, position, stream = np.empty(uniforms.steps * width), 0, uniforms.rest(i)
     while k < runs.n_episodes:
         if position == len(stream):  # the next block of this run's uniforms
             generator.random(out=block)
@@ -890,24 +967,25 @@ def _where_next(S_next: np.ndarray, e: np.ndarray | None, u: np.ndarray, model: 
                 restart_column: int) -> tuple[np.ndarray, np.ndarray]:
     """``(S_after, u_choice)``: each run's next state (S', or the next episode's start) and its choice's uniform."""
     if e is None:
-        return S_next, u[:, 0]
+        return S_next, u[0]
     S_after = S_next.copy()
-    S_after[e] = model.starts(None if start_column is None else u[e, start_column], e.size)
-    u_choice = u[:, 0]
+    S_after[e] = model.starts(None if start_column is None else u[start_column, e], e.size)
+    u_choice = u[0]
     if restart_column:  # Sarsa after a truncation: the next episode's A has a uniform of its own
         u_choice = u_choice.copy()
-        u_choice[e] = u[e, restart_column]
+        u_choice[e] = u[restart_column, e]
     return S_after, u_choice
 
 
 def _value(method: str, q: np.ndarray, A_next: np.ndarray | None, epsilon: float, model: _Model,
-           S_next: np.ndarray) -> np.ndarray:
-    """The value of S' in each method's target, from the rows ``q = Q(S', .)``: Q(S', A'), the max, or the mean."""
+           S_next: np.ndarray, best: np.ndarray | None = None) -> np.ndarray:
+    """The value of S' in each method's target, from the rows ``q = Q(S', .)``: Q(S', A'), the max, or the mean
+    (``best``: the rows' maxima, when the caller has them)."""
     if method == "sarsa":
-        return q.reshape(-1)[np.arange(len(q)) * q.shape[1] + A_next]
+        return q.reshape(-1).take(np.arange(0, q.size, q.shape[1]) + A_next)
     if method == "q_learning":
-        return _row_max(q)
-    return _expected_value(q, epsilon, model, S_next)
+        return _row_max(q) if best is None else best
+    return _expected_value(q, epsilon, model, S_next, best)
 
 
 # ---------------------------------------------------------------------------- the prediction engine
@@ -935,15 +1013,15 @@ def _prediction(algorithm: str, method: str, mdp, pi, n_runs, alpha, gamma, n_ep
     runs = _Runs(algorithm, n_runs, n_episodes, limit, returns, lengths)
     trajectory: list[tuple[np.ndarray, np.ndarray]] = []  # (S_t, R_{t+1}) of every row, for Monte Carlo
     first = uniforms.next()
-    S = model.starts(None if start_column is None else first[:, start_column], n_runs)
+    S = model.starts(None if start_column is None else first[start_column], n_runs)
     offset = np.arange(n_runs) * n_S
     flat = V.reshape(-1)
     while runs.rows.size:
         u = uniforms.next()
         # A <- action given by pi for S; take action A, observe R, S'
-        A = choose(S, None if deterministic else u[:, 0])
+        A = choose(S, None if deterministic else u[0])
         S_next, R, terminated = model.step(S * model.n_actions + A,
-                                           None if outcome_column is None else u[:, outcome_column])
+                                           None if outcome_column is None else u[outcome_column])
         if method == "td0":
             # V(S) <- V(S) + alpha [R + gamma V(S') - V(S)]   (R alone when the step terminates)
             cell = offset + S
@@ -962,7 +1040,7 @@ def _prediction(algorithm: str, method: str, mdp, pi, n_runs, alpha, gamma, n_ep
         if history is not None:
             seen = e[(runs.k[e] <= n_episodes) & (runs.k[e] % record_every == 0)]
             history[runs.rows[seen], runs.k[seen] // record_every] = V[seen]
-        S[e] = model.starts(None if start_column is None else u[e, start_column], e.size)
+        S[e] = model.starts(None if start_column is None else u[start_column, e], e.size)
         finished = runs.finished(e)
         V_out[runs.rows[finished]] = V[finished]
         keep = runs.compact()
