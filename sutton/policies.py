@@ -18,6 +18,9 @@ probability to an action that does not.
 * *Greedy, deterministic* (:func:`greedy_policy`, the ``policy`` of every result, and Monte
   Carlo ES's ``pi(s) <- argmax_a Q(s, a)``): a deterministic policy has to name one action, so
   ties go to the lowest action index, and the same Q always gives the same policy.
+* *A deterministic target made epsilon-soft* (the behaviour of off-policy MC control,
+  :meth:`EpsilonGreedy.soft`): with probability ``epsilon`` an available action uniformly at
+  random, otherwise the target's own action, so its ties are the target's (the lowest index).
 """
 
 from __future__ import annotations
