@@ -15,7 +15,7 @@ cut (CartPole-v1 stops at 500 steps) bootstraps, a fall does not. Three agents, 
 The observations are scaled (:data:`OBSERVATION_SCALE`) before either agent sees them.
 
 "Solved" is the seed notebook's criterion, computed by the same function as the REINFORCE
-experiments (:func:`sutton.experiments.seed_pg.solved_episode`, through its ``_returns_record``):
+experiments (:func:`sutton.experiments.seed_pg.solved_episode`, through its ``returns_record``):
 the first episode of the first 100 consecutive episodes with a return of at least 475. Every
 seed trains for all its episodes (none stops when solved). REINFORCE is not rerun: its numbers
 and curves are read from the committed results of ``seed-pg-linear`` and ``seed-pg-nn``
@@ -44,9 +44,9 @@ from sutton.experiments.seed_pg import (
     SEED_SOLVED_NN,
     TUNED_LINEAR_LABEL,
     TUNED_NN_LABEL,
-    _curve_panel,
-    _returns_record,
-    _spread,
+    curve_panel,
+    returns_record,
+    spread,
 )
 from sutton.features import general_features, state_features
 
@@ -149,8 +149,8 @@ def _solved(items: list[dict]) -> list:
 def _line(items: list[dict]) -> str:
     solved = _solved(items)
     per_seed = " ".join("-" if s is None else str(s) for s in solved)
-    return (f"solved at episode {_spread(solved)} (per seed: {per_seed}); "
-            f"last-100 mean return {_spread([float(i['last100']) for i in items], '{:.1f}')}")
+    return (f"solved at episode {spread(solved)} (per seed: {per_seed}); "
+            f"last-100 mean return {spread([float(i['last100']) for i in items], '{:.1f}')}")
 
 
 def summarize(runs: list[dict], quick: bool) -> dict:
@@ -202,10 +202,10 @@ def plot(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
     curves = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
     for ax, network, seed_number in ((curves[0], False, SEED_SOLVED_LINEAR), (curves[1], True, SEED_SOLVED_NN)):
         for label in [label for label, s in SETTINGS.items() if s.network == network]:
-            _curve_panel(ax, runs, label, label, COLORS[label])
+            curve_panel(ax, runs, label, label, COLORS[label])
         theirs = [label for _, _, label, net in REINFORCE if net == network and label in reinforce]
         for label, color in zip(theirs, REINFORCE_COLORS):
-            _curve_panel(ax, [{label: item} for item in reinforce[label]], label, label, color)
+            curve_panel(ax, [{label: item} for item in reinforce[label]], label, label, color)
             ax.lines[-1].set_linestyle("--")
         ax.axhline(475, color="gray", ls="--", lw=1)
         ax.axvline(seed_number, color="gray", ls=":", lw=1)
@@ -271,5 +271,5 @@ def run(seed: int, quick: bool) -> dict:
         else:
             result = actor_critic_traces(env, policy, value, s.alpha_theta, s.alpha_w, s.lam, s.lam, s.gamma,
                                          n_episodes, seed=seed)
-        out[label] = _returns_record(result.episode_returns, cartpole=True)
+        out[label] = returns_record(result.episode_returns, cartpole=True)
     return out

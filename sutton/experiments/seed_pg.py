@@ -88,13 +88,13 @@ def _cartpole(n_envs: int):
     return gym.make_vec("CartPole-v1", num_envs=n_envs, vectorization_mode="vector_entry_point")
 
 
-def _returns_record(returns: np.ndarray, cartpole: bool) -> dict:
+def returns_record(returns: np.ndarray, cartpole: bool) -> dict:
     """What a run keeps: the learning curve, the last-100 mean return and (CartPole) the episode it was solved."""
     return {"curve": _curve(returns), "last100": float(np.mean(returns[-100:])),
             "solved": solved_episode(returns) if cartpole else None}
 
 
-def _spread(values: list, fmt: str = "{:.0f}") -> str:
+def spread(values: list, fmt: str = "{:.0f}") -> str:
     """'median [min-max] (n/N)' over seeds; None values (not solved) are counted and left out."""
     finite = [v for v in values if v is not None]
     if not finite:
@@ -138,9 +138,9 @@ def _summaries(runs: list[dict], solved_note: str, other: Callable[[str, list[di
     summary = {}
     for key in runs[0]:
         items = [r[key] for r in runs]
-        last = _spread([i["last100"] for i in items], "{:.1f}")
+        last = spread([i["last100"] for i in items], "{:.1f}")
         if key.startswith("CartPole"):
-            summary[key] = (f"solved at episode {_spread([i['solved'] for i in items])} "
+            summary[key] = (f"solved at episode {spread([i['solved'] for i in items])} "
                             f"({solved_note}); last-100 mean return {last}")
         else:
             summary[key] = other(key, items, last)
@@ -168,7 +168,7 @@ def _solved_checks(runs: list[dict], seed_key: str, seed_episode: int) -> list[C
     return found
 
 
-def _curve_panel(ax, runs: list[dict], key: str, label: str, color: str, field: str = "curve"):
+def curve_panel(ax, runs: list[dict], key: str, label: str, color: str, field: str = "curve"):
     """Each seed's stored learning curve (trailing 100-episode mean): the median over seeds, with the min-max band."""
     curves = [r[key][field] for r in runs if key in r]
     median, low, high, note = median_over_seeds(curves)
@@ -249,12 +249,12 @@ def summarize_mountain_car(runs: list[dict], quick: bool) -> dict:
     for key in runs[0]:
         agents = [r[key] for r in runs]
         final_theta = np.array([a["theta_history"][-1] for a in agents])
-        theta_text = " ".join(_spread(list(final_theta[:, j]), "{:.1f}") for j in range(final_theta.shape[1]))
+        theta_text = " ".join(spread(list(final_theta[:, j]), "{:.1f}") for j in range(final_theta.shape[1]))
         summary[key] = (
-            f"{_spread([a['last100_steps'] for a in agents])} | "
+            f"{spread([a['last100_steps'] for a in agents])} | "
             f"{np.mean([a['last100_goal_fraction'] for a in agents]):.0%} | theta {theta_text} | "
             f"{sum(len(a['resets']) for a in agents)} resets in {len(agents)} agents | "
-            f"{_spread([a['first_goal_episode'] for a in agents])} || {MOUNTAIN_CAR_SEED_SAID[key]}"
+            f"{spread([a['first_goal_episode'] for a in agents])} || {MOUNTAIN_CAR_SEED_SAID[key]}"
         )
     return summary
 
@@ -322,7 +322,7 @@ def _linear_run(env_id: str, lr: float, gamma: float, n_batches: int, quadratic:
     policy = SoftmaxLinearPolicy(general_features(obs_dim, n_actions, quadratic=quadratic))
     result = batch_reinforce(env, policy, lr, gamma, n_batches, batch, seed=seed,
                              callback=batch_progress(n_batches, f"{env_id} linear"))
-    return _returns_record(result.episode_returns, env_id == "CartPole-v1") | {"theta": result.theta}
+    return returns_record(result.episode_returns, env_id == "CartPole-v1") | {"theta": result.theta}
 
 
 def tuned_linear_cartpole(seed: int, quick: bool = False, n_batches: int | None = None) -> dict:
@@ -332,7 +332,7 @@ def tuned_linear_cartpole(seed: int, quick: bool = False, n_batches: int | None 
     policy = SoftmaxLinearPolicy(general_features(4, 2))
     result = batch_reinforce(_cartpole(s["batch"]), policy, s["lr"], s["gamma"], n_batches, s["batch"],
                              discount_gradient=False, seed=seed, callback=batch_progress(n_batches, "tuned linear"))
-    return _returns_record(result.episode_returns, True) | {"theta": result.theta}
+    return returns_record(result.episode_returns, True) | {"theta": result.theta}
 
 
 def summarize_linear(runs: list[dict], quick: bool) -> dict:
@@ -348,13 +348,13 @@ def plot_linear(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
     for key, color in (("CartPole-v1 simple", "crimson"), ("CartPole-v1 quadratic", "orange"),
                        (TUNED_LINEAR_LABEL, "tab:blue")):
-        _curve_panel(left, runs, key, key.replace("CartPole-v1 ", ""), color)
+        curve_panel(left, runs, key, key.replace("CartPole-v1 ", ""), color)
     left.axhline(475, color="gray", ls="--", lw=1)
     left.axvline(SEED_SOLVED_LINEAR, color="gray", ls=":", lw=1)
     left.text(SEED_SOLVED_LINEAR, 300, " the seed\n solved at\n 2398", fontsize=8, color="gray")
     left.set_title("CartPole-v1, general linear agent", fontsize=10)
     for key, color in (("Acrobot-v1 simple", "crimson"), ("Acrobot-v1 quadratic", "orange")):
-        _curve_panel(right, runs, key, key.replace("Acrobot-v1 ", ""), color)
+        curve_panel(right, runs, key, key.replace("Acrobot-v1 ", ""), color)
     right.set_title("Acrobot-v1, general linear agent", fontsize=10)
     for ax in (left, right):
         ax.set_xlabel("episode")
@@ -417,7 +417,7 @@ def _nn_run(env_id: str, network: str, gamma: float, n_batches: int, seed: int, 
     result = batch_reinforce(env, policy, None, gamma, n_batches, batch, reduction="mean", discount_gradient=False,
                              optimizer=RMSprop(NN_LR), seed=seed,
                              callback=batch_progress(n_batches, f"{env_id} {network}"))
-    out = _returns_record(result.episode_returns, env_id == "CartPole-v1")
+    out = returns_record(result.episode_returns, env_id == "CartPole-v1")
     if env_id == "MountainCar-v0":  # the first and the last batch, for the summary
         out |= {"first_batch_score": float(result.episode_returns[:batch].mean()),
                 "last_batch_score": float(result.episode_returns[-batch:].mean()),
@@ -435,16 +435,16 @@ def tuned_nn_cartpole(seed: int, quick: bool = False, n_batches: int | None = No
     result = batch_reinforce(_cartpole(s["batch"]), policy, None, s["gamma"], n_batches, s["batch"],
                              reduction="mean", discount_gradient=False, optimizer=Adam(s["lr"]), seed=seed,
                              callback=batch_progress(n_batches, "tuned neural"))
-    return _returns_record(result.episode_returns, True)
+    return returns_record(result.episode_returns, True)
 
 
 def summarize_nn(runs: list[dict], quick: bool) -> dict:
     def other(key: str, items: list[dict], last: str) -> str:
         if key.startswith("MountainCar"):
-            first = _spread([i["first_batch_score"] for i in items], "{:.2f}")
-            final = _spread([i["last_batch_score"] for i in items], "{:.2f}")
-            goal = _spread([i["last_batch_goal"] for i in items], "{:.0%}")
-            steps = _spread([i["last_batch_steps"] for i in items], "{:.0f}")
+            first = spread([i["first_batch_score"] for i in items], "{:.2f}")
+            final = spread([i["last_batch_score"] for i in items], "{:.2f}")
+            goal = spread([i["last_batch_goal"] for i in items], "{:.0%}")
+            steps = spread([i["last_batch_steps"] for i in items], "{:.0f}")
             return (f"score (sum of |velocity|) first batch {first}, last batch {final}; last batch: goal "
                     f"reached in {goal} of episodes, mean steps {steps} "
                     "(the seed: 'closer and closer to the goal, albeit very slowly')")
@@ -455,18 +455,18 @@ def summarize_nn(runs: list[dict], quick: bool) -> dict:
 
 def plot_nn(runs: list[dict], summary: dict, out_dir: Path) -> list[Path]:
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
-    _curve_panel(axes[0], runs, "MountainCar-v0 velocity reward, simple", "simple (3 ReLU)", "darkblue")
+    curve_panel(axes[0], runs, "MountainCar-v0 velocity reward, simple", "simple (3 ReLU)", "darkblue")
     axes[0].set_ylabel("score = sum of |velocity| (trailing 100-episode mean)")
     axes[0].set_title("MountainCar-v0, reward = |velocity|", fontsize=10)
     for key, color in (("CartPole-v1 complex", "orange"), ("CartPole-v1 simple", "crimson"),
                        (TUNED_NN_LABEL, "tab:blue")):
-        _curve_panel(axes[1], runs, key, key.replace("CartPole-v1 ", ""), color)
+        curve_panel(axes[1], runs, key, key.replace("CartPole-v1 ", ""), color)
     axes[1].axhline(475, color="gray", ls="--", lw=1)
     axes[1].axvline(SEED_SOLVED_NN, color="gray", ls=":", lw=1)
     axes[1].text(SEED_SOLVED_NN, 300, " the seed\n solved at\n 1601", fontsize=8, color="gray")
     axes[1].set_title("CartPole-v1", fontsize=10)
     for key, color in (("Acrobot-v1 complex", "orange"), ("Acrobot-v1 simple", "darkolivegreen")):
-        _curve_panel(axes[2], runs, key, key.replace("Acrobot-v1 ", ""), color)
+        curve_panel(axes[2], runs, key, key.replace("Acrobot-v1 ", ""), color)
     axes[2].set_title("Acrobot-v1", fontsize=10)
     for ax, loc in zip(axes, ("lower right", "lower right", "center right")):
         ax.set_xlabel("episode")
