@@ -438,7 +438,9 @@ class _Uniforms:
     """
 
     def __init__(self, seed: int | None, first_run: int, n_runs: int, width: int) -> None:
-        self.generators = _generators(np.random.SeedSequence(seed).entropy, first_run, n_runs)
+        entropy = np.random.SeedSequence(seed).entropy
+        self.generators = [np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(first_run + i,)))
+                           for i in range(n_runs)]
         self.width = max(1, width)
         self.steps = int(np.clip(_BLOCK_BYTES // (8 * self.width * n_runs), 16, 4096))
         self._store = np.empty((self.steps, self.width, n_runs))  # the block: its first n_rows columns
@@ -471,11 +473,6 @@ class _Uniforms:
     def rest(self, i: int) -> list:
         """Row ``i``'s uniforms of the block not taken yet, in its stream's order (for :func:`_finish_run`)."""
         return self._block[self._next:, :, i].reshape(-1).tolist()
-
-
-def _generators(entropy: int, first_run: int, n_runs: int) -> list[np.random.Generator]:
-    """``default_rng(SeedSequence(entropy, spawn_key=(first_run + i,)))`` for ``i < n_runs``: run ``k``'s own stream."""
-    return [np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(first_run + i,))) for i in range(n_runs)]
 
 
 # ---------------------------------------------------------------------------- argument checks
