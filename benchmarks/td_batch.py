@@ -9,11 +9,17 @@ by side in one process, each number the median of the repeats:
   an earlier version built an env per run inside the timing, which cost the loop about a sixth
   of its rate and flattered the ratio);
 * **engine**: ``sutton.td_batch.<method>_runs(mdp, R, ...)`` with R runs stepped together, for
-  the batch sizes Figure 6.3 uses (50,000 interim runs are cut into 7 chunks of 7,143 inside;
-  100 asymptotic runs, ten step sizes of ten runs, in one batch);
+  the batch sizes Figure 6.3 uses (50,000 interim runs step 8,192 at a time, each finished run's
+  row taken by the next run; 100 asymptotic runs, ten step sizes of ten runs, in one batch);
 * **Figure 6.3's asymptotic batch**: the engine on ten runs of each step size 0.1 .. 1.0 together,
   1,000 episodes (the full figure runs 100,000): Sarsa's runs with alpha = 1 have long episodes and
   go on nearly alone, the case the engine finishes one run at a time in plain Python.
+
+* **floor** (``--floor``): what a Sarsa step of 8,192 runs on cliff walking costs with nothing
+  but the box's own operations, written out for this model alone: the same numpy calls for the
+  move, the row of Q, the epsilon-greedy choice with the tie rule, the update and the patch where
+  S' = S, but the uniforms drawn before the clock starts and no episode records, so it bounds
+  what the engine can reach with numpy.
 
 A run-step is one step of one run (one update). Rates are run-steps per CPU second
 (``time.process_time``: the other processes of a shared machine do not count). The issue's
@@ -21,7 +27,7 @@ target: the engine at >= 20x the per-run loop. Compare ratios from one run of th
 (the machine's speed moves by a tenth from hour to hour); docs/chapter6.md has the last
 measurement and where a step's time goes.
 
-Run: ``python benchmarks/td_batch.py [--repeats 3] [--quick]``.
+Run: ``python benchmarks/td_batch.py [--repeats 3] [--quick] [--floor]``.
 """
 
 from __future__ import annotations
@@ -63,10 +69,49 @@ def figure_6_3_rate(method: str, n_episodes: int) -> float:
     return engine_rate(method, alphas.size, n_episodes, alphas)
 
 
+def floor_rate(n_rows: int = 8192, n_steps: int = 3000) -> float:
+    """Run-steps per CPU second of the bare Sarsa step on cliff walking (module docstring), ``n_steps`` steps."""
+    model, tie = td_batch._Model.of(cliff_walking(), "floor"), td_batch._tie_tables(4)
+    next_state, reward, terminated = (table.reshape(-1) for table in (model.next_state, model.reward, model.terminated))
+    n_S, n_A = model.n_states, model.n_actions
+    uniforms = np.random.default_rng(0).random((n_steps, n_rows))
+    Q = np.zeros((n_rows * n_S, n_A))
+    offset, row_start = np.arange(n_rows) * n_S, np.arange(n_rows) * n_A
+    S, A, old = np.full(n_rows, model.start), np.zeros(n_rows, dtype=np.intp), np.zeros(n_rows)
+    start = time.process_time()
+    for u in uniforms:
+        SA = S * n_A + A
+        cell = offset * n_A + SA
+        S_next, R, ended = next_state.take(SA), reward.take(SA), terminated.take(SA).nonzero()[0]
+        S_next[ended] = model.start
+        q = Q.take(offset + S_next, axis=0)
+        best = np.maximum(np.maximum(q[:, 0], q[:, 1]), np.maximum(q[:, 2], q[:, 3]))
+        code = ((q.reshape(-1) == best.repeat(n_A)).view(np.uint32) * tie.magic >> tie.shift).astype(np.intp)
+        A_next, tied = tie.first.take(code), tie.multi.take(code).nonzero()[0]
+        n = tie.count.take(code[tied])
+        A_next[tied] = tie.kth.take(code[tied] * 4 + np.minimum(((u[tied] - EPSILON) / (1 - EPSILON) * n)
+                                                                .astype(np.intp), n - 1))
+        explore = (u < EPSILON).nonzero()[0]
+        A_next[explore] = np.minimum((u[explore] / EPSILON * n_A).astype(np.intp), n_A - 1)
+        value = q.reshape(-1).take(row_start + A_next)
+        target = R + value
+        target[ended] = R[ended]
+        target -= old
+        target *= ALPHA
+        target += old
+        Q.reshape(-1)[cell] = target
+        same = (S_next == S).nonzero()[0]
+        q.reshape(-1)[row_start[same] + A[same]] = target[same]
+        value[same] = q.reshape(-1).take(row_start[same] + A_next[same])
+        S, A, old = S_next, A_next, value
+    return n_rows * n_steps / (time.process_time() - start)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="fewer runs (a smoke test)")
+    parser.add_argument("--floor", action="store_true", help="also the bare Sarsa step's rate (module docstring)")
     args = parser.parse_args()
     loop_runs, batches, asymptotic = (5, (100, 1000), 50) if args.quick else (20, (100, 8192, 50_000), 1000)
     print(f"cliff walking, epsilon {EPSILON}, alpha {ALPHA}, {EPISODES} episodes per run; "
@@ -79,6 +124,10 @@ def main() -> None:
         figure = np.median([figure_6_3_rate(method, asymptotic) for _ in range(args.repeats)])
         print(f"{method:16s} {loop:14,.0f}" + "".join(f" {rate:18,.0f}" for rate in engine)
               + f" {figure:18,.0f}   {engine[-1] / loop:.1f}x")
+        if args.floor and method == "sarsa":
+            floor = np.median([floor_rate(n_steps=300 if args.quick else 3000) for _ in range(args.repeats)])
+            print(f"{'  Sarsa floor':16s} {'':14s} {'':18s} {floor:18,.0f}   ({floor / loop:.1f}x the loop: the bare "
+                  "step, 8,192 runs, no uniforms drawn, no records)")
 
 
 if __name__ == "__main__":

@@ -33,14 +33,18 @@ What they share:
   explores with action ``floor(u / epsilon * |A(s)|)``, otherwise the greedy action number
   ``floor((u - epsilon) / (1 - epsilon) * k)`` among the ``k`` tied ones (both are uniform,
   given which side of ``epsilon`` ``u`` fell).
-* **Same seed, same bits, whatever the batch.** Run ``i`` draws from its own generator,
-  ``default_rng(SeedSequence(seed, spawn_key=(i,)))`` (the ``i``-th child of
-  ``SeedSequence(seed).spawn``), in blocks, and takes the same number of uniforms at every
-  step; so its numbers depend on ``seed`` and ``i`` only, not on how many runs are batched
-  with it. ``first_run`` numbers the runs of a call from ``first_run`` on, so a long
-  experiment can be cut into chunks (one per process) that give the runs of one big call.
-  The streams are not those of the boxes (which draw from one generator per run in their own
-  order), so a run here and the box's run with the same seed agree in distribution, not in bits.
+* **Same seed, same bits, whatever the batch.** Run ``i`` reads its own stretch of one
+  SplitMix64 sequence (:func:`_splitmix64`; the sequence is seeded by ``SeedSequence(seed)``, and
+  run ``i``'s stretch begins at its number ``i * 2**40``), and takes the same number of uniforms
+  at every step; so its numbers depend on ``seed`` and ``i`` only, not on how many runs are
+  batched with it nor on when it starts. ``first_run`` numbers the runs of a call from
+  ``first_run`` on, so a long experiment can be cut into chunks (one per process) that give the
+  runs of one big call. The streams are not those of the boxes (which draw from one generator
+  per run in their own order), so a run here and the box's run with the same seed agree in
+  distribution, not in bits.
+* **A full batch.** At most :data:`_BATCH_ROWS` runs step together (their arrays stay in the
+  CPU's caches); when runs finish, the next runs not started take their rows, so the batch stays
+  full until the last runs.
 * **The last few runs alone.** When only a few runs of a batch are still going (:data:`_TAIL_ROWS`;
   Figure 6.3's Sarsa runs with alpha = 1 have episodes of hundreds of steps and outlast the
   others by far), numpy's cost per call, paid at every step whatever the number of rows, is more
@@ -57,9 +61,10 @@ What they share:
 from __future__ import annotations
 
 import bisect
+import itertools
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Callable, NamedTuple
+from typing import Callable, Iterator, NamedTuple
 
 import numpy as np
 
@@ -82,11 +87,11 @@ __all__ = [
 ]
 
 #: Bytes of uniforms held at a time for all runs together (the block of steps shrinks as the batch grows).
-_BLOCK_BYTES = 16 * 2**20
-#: Runs stepped together at most; more are run chunk after chunk (the arrays of a chunk stay in the CPU's caches).
-_CHUNK_ROWS = 8192
-#: Runs whose uniforms are drawn into one scratch array before it is transposed into the block (:class:`_Uniforms`).
-_DRAW_ROWS = 256
+_BLOCK_BYTES = 2**20
+#: Runs stepped together at most (rows of the batch); a run that finishes leaves its row to the next run.
+_BATCH_ROWS = 8192
+#: No rows (an index).
+_NO_ROWS = np.zeros(0, dtype=np.intp)
 #: When this few runs of a batch are still going, each is finished alone in plain Python (:func:`_finish_one_by_one`).
 _TAIL_ROWS = 24
 
@@ -416,63 +421,97 @@ class _Model(NamedTuple):
             i = i + k
         return self.next_state.reshape(-1).take(i), self.reward.reshape(-1).take(i), self.terminated.reshape(-1).take(i)
 
-    def starts(self, u: np.ndarray | None, n: int) -> np.ndarray:
-        """``n`` start states (``u``: one uniform each when the start is random)."""
+    def starts(self, u: np.ndarray | None) -> np.ndarray | int:
+        """Start states, one per uniform of ``u`` (the start itself, a number that broadcasts, when it is certain)."""
         if self.start is not None:
-            return np.full(n, self.start, dtype=np.intp)
+            return self.start
         k = np.searchsorted(self.initial_cumulative, u, side="right")
         return np.minimum(k, self.n_states - 1).astype(np.intp)
 
 
 # ---------------------------------------------------------------------------- each run's uniforms
+#: SplitMix64's increment (the odd integer nearest 2**64 / golden ratio) and its two mixing multipliers.
+_GAMMA, _MIX1, _MIX2 = 0x9E3779B97F4A7C15, 0xBF58476D1CE4E5B9, 0x94D049BB133111EB
+#: Each run's share of the sequence: run ``i`` reads its numbers ``i * 2**40`` onwards.
+_RUN_SPAN = 2**40
+
+
+def _splitmix64(origin: np.ndarray, first: int, count: int) -> np.ndarray:
+    """Numbers ``first .. first + count - 1`` of SplitMix64 streams, as doubles in [0, 1), shape ``(count, n)``.
+
+    SplitMix64 (Steele, Lea and Flood, "Fast splittable pseudorandom number generators", 2014):
+    ``origin`` holds ``n`` streams' states; number ``j`` of a stream is its state plus ``(j + 1)
+    gamma`` (mod 2**64) put through a fixed mixing bijection (two xor-shift-multiply rounds and a
+    last xor-shift), and its top 53 bits make the double. Any number of a stream is computed
+    directly, so the streams of all the runs, for many steps, are a handful of array operations.
+    """
+    z = np.arange(first + 1, first + count + 1, dtype=np.uint64)[:, None] * np.uint64(_GAMMA) + origin
+    shifted = np.empty_like(z)
+    for shift, multiplier in ((30, _MIX1), (27, _MIX2)):
+        z ^= np.right_shift(z, np.uint64(shift), out=shifted)
+        z *= np.uint64(multiplier)
+    z ^= np.right_shift(z, np.uint64(31), out=shifted)
+    z >>= np.uint64(11)
+    return z * 2.0**-53  # (exact: z < 2**53)
+
+
 class _Uniforms:
     """Each run's own stream of uniforms, drawn in blocks; every run takes ``width`` of them at every step.
 
-    Run ``i`` (``first_run`` counted) draws from ``default_rng(SeedSequence(entropy, spawn_key=(i,)))``,
-    so its stream depends on the seed and ``i`` only. ``next()`` gives the ``(width, n_rows)``
-    uniforms of one step (row ``c``: every run's ``c``-th uniform of the step, contiguous, so the
-    step's operations read them in order); ``keep(rows)`` drops the runs that left the batch.
-    The block is stored step by step (``(steps, width, n_rows)``); each run's generator fills its
-    ``steps * width`` numbers into a scratch row, :data:`_DRAW_ROWS` runs at a time, transposed
-    into the block: the same numbers, in each run's order.
+    Run ``i`` (``first_run`` counted) reads the numbers ``i * 2**40`` onwards of the SplitMix64
+    sequence seeded by ``SeedSequence(seed)`` (:func:`_splitmix64`): its own stretch of one
+    sequence, so its stream depends on the seed and ``i`` only, and no two runs share a number (a
+    run would need 2**40 of them). ``next()`` gives the ``(width, n_rows)`` uniforms of one step
+    (row ``c``: every run's ``c``-th uniform of the step, contiguous, so the step's operations read
+    them in order); ``keep(rows)`` drops the runs that left the batch; ``stream(i)`` continues row
+    ``i``'s numbers alone.
     """
 
     def __init__(self, seed: int | None, first_run: int, n_runs: int, width: int) -> None:
-        entropy = np.random.SeedSequence(seed).entropy
-        self.generators = [np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(first_run + i,)))
-                           for i in range(n_runs)]
+        self.key = np.random.SeedSequence(seed).generate_state(1, np.uint64)[0]
+        self.origin = self._origin(np.arange(first_run, first_run + n_runs))  # each row's state before its number 0
         self.width = max(1, width)
         self.steps = int(np.clip(_BLOCK_BYTES // (8 * self.width * n_runs), 16, 4096))
-        self._store = np.empty((self.steps, self.width, n_runs))  # the block: its first n_rows columns
-        self._block = self._store
-        self._next = self.steps
-        self._scratch = np.empty((min(n_runs, _DRAW_ROWS), self.steps * self.width))
+        self.drawn = 0  # each run's numbers drawn so far (the block holds the last steps * width of them)
+        self._block = np.empty((0, self.width, n_runs))
+        self._next = 0
 
     def next(self) -> np.ndarray:
-        if self._next == self.steps:
-            self._draw()
+        if self._next == len(self._block):
+            count = self.steps * self.width
+            self._block = _splitmix64(self.origin, self.drawn, count).reshape(self.steps, self.width, -1)
+            self.drawn += count
+            self._next = 0
         self._next += 1
         return self._block[self._next - 1]
 
-    def _draw(self) -> None:
-        """The next ``steps`` steps of every run."""
-        n = len(self.generators)
-        block = self._store.reshape(self.steps * self.width, -1)[:, :n]
-        for lo in range(0, n, _DRAW_ROWS):
-            scratch = self._scratch[:min(_DRAW_ROWS, n - lo)]
-            for generator, row in zip(self.generators[lo:lo + _DRAW_ROWS], scratch):
-                generator.random(out=row)
-            block[:, lo:lo + len(scratch)] = scratch.T
-        self._next = 0
+    def _origin(self, runs: np.ndarray) -> np.ndarray:
+        """The state of run ``runs``' streams before their number 0."""
+        return runs.astype(np.uint64) * np.uint64(_RUN_SPAN * _GAMMA % 2**64) + self.key
+
+    def restart(self, rows: np.ndarray, runs: np.ndarray) -> np.ndarray:
+        """Rows ``rows`` start runs ``runs``: the ``(width, len(rows))`` uniforms of their first step, and from the
+        next step on (the rest of the block too) their streams from their number ``width``."""
+        origin = self._origin(runs)
+        first = _splitmix64(origin, 0, self.width)
+        position = self.drawn - (len(self._block) - self._next) * self.width  # the next step's first number
+        self.origin[rows] = origin - np.uint64((position - self.width) * _GAMMA % 2**64)  # (mod 2**64)
+        if self._next < len(self._block):
+            rest = _splitmix64(self.origin[rows], position, (len(self._block) - self._next) * self.width)
+            self._block[self._next:, :, rows] = rest.reshape(-1, self.width, rows.size)
+        return first
 
     def keep(self, rows: np.ndarray) -> None:
-        self.generators = [self.generators[i] for i in rows]
-        self._store[self._next:, :, :rows.size] = self._block[self._next:, :, rows]  # (the steps not taken yet)
-        self._block = self._store[:, :, :rows.size]
+        self.origin = self.origin[rows]
+        self._block = self._block[self._next:, :, rows]  # (the steps not taken yet)
+        self._next = 0
 
-    def rest(self, i: int) -> list:
-        """Row ``i``'s uniforms of the block not taken yet, in its stream's order (for :func:`_finish_run`)."""
-        return self._block[self._next:, :, i].reshape(-1).tolist()
+    def stream(self, i: int) -> Iterator[list]:
+        """Row ``i``'s uniforms not taken yet, in its stream's order, block after block (for :func:`_finish_run`)."""
+        yield self._block[self._next:, :, i].reshape(-1).tolist()
+        count = self.steps * self.width
+        for first in itertools.count(self.drawn, count):
+            yield _splitmix64(self.origin[i:i + 1], first, count).reshape(-1).tolist()
 
 
 # ---------------------------------------------------------------------------- argument checks
@@ -498,7 +537,8 @@ def _checked(algorithm: str, mdp: TabularMDP, n_runs, alpha, gamma, n_episodes, 
 
 
 def _initial_table(values, shape: tuple, n_runs: int, name: str) -> np.ndarray:
-    """``(n_runs, *shape)`` initial values from a number, one table for every run, or one per run."""
+    """``(n_runs, *shape)`` initial values from a number, one table for every run, or one per run (read only: a
+    broadcast view when every run starts from the same table)."""
     table = np.zeros(shape) if values is None else np.array(values, dtype=float)
     if table.ndim == 0 or table.shape == shape:
         table = np.broadcast_to(table, (n_runs, *shape))
@@ -507,7 +547,7 @@ def _initial_table(values, shape: tuple, n_runs: int, name: str) -> np.ndarray:
                          f"got shape {table.shape}")
     if not np.all(np.isfinite(table)):
         raise ValueError(f"initial {name} has NaN or infinite entries")
-    return np.array(table, order="C")  # C order: the engines update it through reshape(-1) views
+    return table
 
 
 # ---------------------------------------------------------------------------- the control engine
@@ -626,19 +666,16 @@ def _expected_value(q: np.ndarray, epsilon: float, model: _Model, S: np.ndarray,
 
 def _control(algorithm: str, method: str, mdp, n_runs, alpha, gamma, epsilon, n_episodes, seed, Q_init,
              max_episode_steps, first_run) -> TDControlRuns:
-    """The checks and the outputs; the runs go through :func:`_control_runs` in chunks of :data:`_CHUNK_ROWS`."""
+    """The checks and the outputs; the runs go through :func:`_control_runs`."""
     model, n_runs, alpha, gamma, n_episodes, limit = _checked(algorithm, mdp, n_runs, alpha, gamma, n_episodes,
                                                               max_episode_steps, first_run)
     epsilon = check_probability(epsilon, "epsilon")
     Q = _initial_table(Q_init, (model.n_states, model.n_actions), n_runs, "Q")
-    Q_out = np.ascontiguousarray(np.where(model.mask, Q, -np.inf))
+    Q_out = np.where(model.mask, Q, -np.inf)  # (a new C-ordered array: the engine writes its rows)
     returns = np.zeros((n_runs, n_episodes))
     lengths = np.zeros((n_runs, n_episodes), dtype=np.int64)
-    size = -(-n_runs // -(-n_runs // _CHUNK_ROWS))  # chunks of (nearly) equal size, at most _CHUNK_ROWS
-    for lo in range(0, n_runs, size):  # runs are independent: a chunk's results are those of one big batch
-        chunk = slice(lo, min(n_runs, lo + size))
-        _control_runs(algorithm, method, model, Q_out[chunk], alpha[chunk], gamma, epsilon, n_episodes, limit,
-                      seed, first_run + lo, returns[chunk], lengths[chunk])
+    _control_runs(algorithm, method, model, Q_out, alpha, gamma, epsilon, n_episodes, limit, seed, first_run,
+                  returns, lengths)
     return TDControlRuns(Q=Q_out, episode_returns=returns, episode_lengths=lengths,
                                 action_mask=model.mask.copy())
 
@@ -646,25 +683,33 @@ def _control(algorithm: str, method: str, mdp, n_runs, alpha, gamma, epsilon, n_
 class _Runs:
     """The bookkeeping of the runs in a batch: each row's run, episodes finished, steps and return of its episode.
 
+    The batch has ``n_rows`` rows for ``n_runs`` runs (the first ``n_rows`` runs start at once).
     :meth:`step` counts one step of every row, applies the time limit (or raises the endless-episode
-    error), and records the episodes that ended in ``returns`` and ``lengths``; :meth:`compact`
-    drops the runs that have finished all their episodes once they are a quarter of the batch
-    (until then they keep stepping, unrecorded: cheaper than copying the arrays at every end).
+    error), and records the episodes that ended in ``returns`` and ``lengths``; :meth:`refill`
+    gives rows of finished runs to the next runs not started yet; :meth:`compact` drops the rows whose runs have
+    finished all their episodes once they are a quarter of the batch (until then they keep
+    stepping, unrecorded: cheaper than copying the arrays at every end).
     """
 
     def __init__(self, algorithm: str, n_runs: int, n_episodes: int, limit: int | None, returns: np.ndarray,
-                 lengths: np.ndarray) -> None:
+                 lengths: np.ndarray, n_rows: int | None = None) -> None:
+        n_rows = n_runs if n_rows is None else n_rows
         self.algorithm, self.n_episodes, self.limit = algorithm, n_episodes, limit
         self.returns, self.lengths = returns, lengths
         self._flat = returns.reshape(-1), lengths.reshape(-1)  # (views: the arrays are C-contiguous rows)
         assert all(np.shares_memory(flat, whole) for flat, whole in zip(self._flat, (returns, lengths)))
         self.endless = envs.MAX_EPISODE_STEPS  # read when the function runs (the tests lower it)
-        self.rows = np.arange(n_runs)  # the run of each row
-        self.k = np.zeros(n_runs, dtype=np.int64)  # episodes finished
-        self.t = np.zeros(n_runs, dtype=np.int64)  # steps of the current episode
-        self.G = np.zeros(n_runs)  # its sum of rewards
+        self.rows = np.arange(n_rows)  # the run of each row
+        self.k = np.zeros(n_rows, dtype=np.int64)  # episodes finished
+        self.t = np.zeros(n_rows, dtype=np.int64)  # steps of the current episode
+        self.G = np.zeros(n_rows)  # its sum of rewards
         self.safe = 0  # steps to go before an episode can reach the endless limit (t.max() is read only then)
-        self.remaining = n_runs  # the runs that have not finished their episodes
+        self.remaining = n_runs  # the runs that have not finished their episodes (started or not)
+        self.started = n_rows  # the runs started so far
+        self.n_runs = n_runs
+        self.refill_rows = max(1, n_rows // 64)  # rows of finished runs that wait before the next runs take them
+        self._idle: list[np.ndarray] = []
+        self._n_idle = 0
 
     def step(self, R: np.ndarray, terminated: np.ndarray) -> np.ndarray | None:
         """Count a step with rewards ``R``; the rows whose episode ended (terminated or truncated), or ``None``."""
@@ -694,15 +739,47 @@ class _Runs:
         t[e] = 0
         return e
 
+    def terminated(self, e: np.ndarray | None, terminated: np.ndarray) -> np.ndarray:
+        """The rows among ``e`` (those whose episode ended, or None) whose episode terminated."""
+        if e is None:
+            return _NO_ROWS
+        return e if self.limit is None else e[terminated[e]]  # (with no time limit every end is a termination)
+
+    def truncated(self, e: np.ndarray | None, terminated: np.ndarray) -> np.ndarray:
+        """The rows among ``e`` (those whose episode ended, or None) whose episode was cut by the time limit."""
+        if e is None or self.limit is None:
+            return _NO_ROWS
+        return e[~terminated[e]]
+
     def finished(self, e: np.ndarray) -> np.ndarray:
         """The rows among ``e`` that have just finished their last episode."""
         finished = e[self.k[e] == self.n_episodes]
         self.remaining -= finished.size
         return finished
 
+    def refill(self, finished: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(rows, runs)``: the rows where the next runs start now (none most of the time), and those runs.
+
+        The rows of ``finished`` runs wait (stepping, unrecorded) until :attr:`refill_rows` of them
+        do, while runs are left to start: starting runs costs a few dozen numpy calls whatever their
+        number, so it is done for many rows at once (a wait of under 1/64 of the batch).
+        """
+        if finished.size and self.started < self.n_runs:
+            self._idle.append(finished)
+            self._n_idle += finished.size
+        if self._n_idle < self.refill_rows:
+            return finished[:0], finished[:0]
+        rows = np.concatenate(self._idle)
+        runs = np.arange(self.started, min(self.n_runs, self.started + rows.size))
+        rows, self._idle, self._n_idle = rows[:runs.size], [], 0  # (rows left over once every run has started: idle)
+        self.started += runs.size
+        self.rows[rows], self.k[rows], self.t[rows], self.G[rows] = runs, 0, 0, 0.0
+        return rows, runs
+
     def compact(self) -> np.ndarray | None:
         """The rows to keep when the finished runs are a quarter of the batch (its own arrays cut), else ``None``."""
-        if (self.rows.size - self.remaining) * 4 < self.rows.size:
+        going = self.remaining - (self.n_runs - self.started)  # the rows whose runs have episodes to go
+        if (self.rows.size - going) * 4 < self.rows.size:
             return None
         done = self.k >= self.n_episodes
         keep = np.flatnonzero(~done)
@@ -732,23 +809,28 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
                   lengths: np.ndarray) -> None:
     """The control boxes for the runs of ``Q_out`` (their initial tables, overwritten with the learned ones).
 
-    Each row of the arrays is one run. ``q`` holds every run's row ``Q(S, .)`` of its current
-    state (for Double Q-learning, ``Q1(S, .) + Q2(S, .)``), carried from the step before: the
-    target's row ``Q(S', .)`` becomes it, patched where the update changed it (when S' = S); so
-    ``Q(S, A)`` is read from ``q``, not from the tables. The tables keep a table per run of the
-    chunk: dropping finished runs cuts the step's arrays only (``offset`` points each row at its
-    run's table).
+    Each row of the arrays is one run; the batch has at most :data:`_BATCH_ROWS` rows, and when a
+    row's run has finished its episodes the next run not started yet takes the row (its table,
+    step size and uniforms), so the batch stays full until the last runs. ``q`` holds every
+    run's row ``Q(S, .)`` of its current state (for Double Q-learning, ``Q1(S, .) + Q2(S, .)``),
+    carried from the step before: the target's row ``Q(S', .)`` becomes it, patched where the
+    update changed it (when S' = S); so ``Q(S, A)`` is read from ``q``, not from the tables. The
+    tables keep a table per row of the full batch (``slot``): dropping rows at the end cuts the
+    step's arrays only (``offset`` points each row at its table).
     """
     n_runs, n_S, n_A = Q_out.shape
+    n_rows = min(n_runs, _BATCH_ROWS)
     sarsa, double = method == "sarsa", method == "double_q_learning"
-    tables = [Q_out.copy(), Q_out.copy()] if double else [Q_out.copy()]
+    tables = np.repeat(Q_out[None, :n_rows], 1 + double, axis=0)  # Q (Q1 and Q2) of each row's run
     # The uniforms of a step: the choice; the coin (Double Q); Sarsa's A of a new episode after a truncation;
     # then the dynamics'.
     restart_column = 1 if (sarsa and limit is not None) else 0
     outcome_column, start_column, width = model.columns(1 + double + restart_column)
-    uniforms = _Uniforms(seed, first_run, n_runs, width)
-    runs = _Runs(algorithm, n_runs, n_episodes, limit, returns, lengths)
-    offset = np.arange(n_runs) * n_S  # row r's Q(s, .): row offset[r] + s of the tables as (-1, n_A) (run rows[r])
+    uniforms = _Uniforms(seed, first_run, n_rows, width)
+    runs = _Runs(algorithm, n_runs, n_episodes, limit, returns, lengths, n_rows)
+    alpha_of_run, alpha = alpha, alpha[:n_rows].copy()
+    slot = np.arange(n_rows)  # each row's table
+    offset = slot * n_S  # row r's Q(s, .): row offset[r] + s of the tables as (-1, n_A)
     base = offset * n_A  # row r's Q(s, a): entry base[r] + s * n_A + a of the flattened tables
 
     def rows_of(S: np.ndarray, which: np.ndarray | slice = slice(None)) -> np.ndarray:
@@ -756,12 +838,22 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
         found = [Q.reshape(-1, n_A).take(offset[which] + S, axis=0) for Q in tables]
         return found[0] if len(found) == 1 else found[0] + found[1]
 
-    first = uniforms.next()
-    S = model.starts(None if start_column is None else first[start_column], n_runs)
-    q = rows_of(S)
+    def begin(rows: np.ndarray, first: np.ndarray) -> None:
+        """The ``rows`` start their runs, with their first uniforms ``first``: a start state, Q there, and Sarsa's A."""
+        S[rows] = model.starts(None if start_column is None else first[start_column])
+        q[rows] = rows_of(S[rows], rows)
+        if best is not None:
+            best[rows] = _row_max(q[rows])
+        if sarsa:  # Choose A from S using the policy derived from Q (epsilon-greedy)
+            A[rows] = _epsilon_greedy(q[rows], first[0], epsilon, model.available(S[rows]))
+            q_SA[rows] = q.reshape(-1).take(row_start[rows] + A[rows])
+
+    S, q, A = np.empty(n_rows, dtype=np.intp), np.empty((n_rows, n_A)), np.empty(n_rows, dtype=np.intp)
+    row_start = np.arange(n_rows) * n_A  # row r's q(a) is entry row_start[r] + a of q flattened
+    q_SA = np.empty(n_rows)  # Sarsa: Q(S, A) of each row (read from q_after as Q(S', A') the step before)
     best = None  # Q-learning and Expected Sarsa: the max of each row of q, found for the target of the step before
-    if sarsa:  # Choose A from S using the policy derived from Q (epsilon-greedy)
-        A = _epsilon_greedy(q, first[0], epsilon, model.available(S))
+    A_after = None  # Sarsa: each row's A', chosen at each step
+    begin(slot, uniforms.next())
     while runs.rows.size:
         u = uniforms.next()
         if not sarsa:  # Choose A from S using the policy derived from Q (Q1 + Q2 for Double Q-learning)
@@ -772,7 +864,8 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
         S_next, R, terminated = model.step(SA, None if outcome_column is None else u[outcome_column])
         e = runs.step(R, terminated)  # the rows whose episode ended (recorded); they start the next one below
         # Where each run is next: S', or the start of its next episode; and Q there (before the update)
-        S_after, u_choice = _where_next(S_next, e, u, model, start_column, restart_column)
+        S_after, u_choice = _where_next(S_next, e, u, model, start_column, restart_column,
+                                        in_place=limit is None and not double)  # (S' is read below only then)
         q_after = rows_of(S_after)
         if sarsa:  # Choose A' from S' using the policy derived from Q (A of the next episode where one ended)
             A_after = _epsilon_greedy(q_after, u_choice, epsilon, model.available(S_after))
@@ -781,52 +874,93 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
             value_next, old, heads = _double_q_target(tables, offset + S_next, cell, u[1],
                                                       model.available(S_next))
         else:
-            old = q.reshape(-1).take(np.arange(0, q.size, n_A) + A)  # Q(S, A), as q holds it
-            best = None if sarsa else _row_max(q_after)  # (the next step's choice needs it too)
-            value_next = _value(method, q_after, A_after if sarsa else None, epsilon, model, S_after, best)
-            cut = e[~terminated[e]] if e is not None and limit is not None else None
-            if cut is not None and cut.size:  # truncated: the target still needs S' (and Sarsa an A' there)
-                q_cut = rows_of(S_next[cut], cut)
-                A_cut = _epsilon_greedy(q_cut, u[0, cut], epsilon, model.available(S_next[cut])) if sarsa else None
-                value_next = value_next.copy()  # (for Q-learning it is best, which the next step needs)
-                value_next[cut] = _value(method, q_cut, A_cut, epsilon, model, S_next[cut])
+            old, value_next, best = _old_and_next(method, q, q_after, A, A_after, q_SA, row_start, epsilon, model,
+                                                  S_after)
+            q_SA_next = value_next  # (Sarsa: Q(S', A'), the next step's Q(S, A))
+            cut = runs.truncated(e, terminated)
+            if cut.size:  # truncated: the target still needs S' (and Sarsa an A' there)
+                value_next = _truncated(method, value_next, cut, rows_of(S_next[cut], cut), u[0, cut], epsilon,
+                                        model, S_next[cut])
         # Q(S, A) <- Q(S, A) + alpha [target - Q(S, A)], target = R (S' terminal) or R + gamma value(S')
-        target = np.where(terminated, R, R + (value_next if gamma == 1.0 else gamma * value_next))  # (1 x = x)
+        target = R + (value_next if gamma == 1.0 else gamma * value_next)  # (1 x = x)
+        terminal = runs.terminated(e, terminated)
+        target[terminal] = R[terminal]
         new = np.subtract(target, old, out=target)  # (in place: old + alpha (target - old), the same doubles)
         new *= alpha
         new += old
-        if double:
-            tables[0].reshape(-1)[cell[heads]] = new[heads]
-            tables[1].reshape(-1)[cell[~heads]] = new[~heads]
-        else:
-            tables[0].reshape(-1)[cell] = new
+        _write(tables, cell, new, heads if double else None)
         # Q(S_after, .) changed where S_after = S; a new episode's A is chosen from the updated Q
-        same = (S_after == S).nonzero()[0]
-        if same.size:
-            _patch(q_after, best, same, A[same], new[same] if not double else
-                   np.take(tables[0].reshape(-1), cell[same]) + np.take(tables[1].reshape(-1), cell[same]))
-            again = same[runs.t[same] == 0] if sarsa and e is not None else same[:0]  # t = 0: a new episode
-            if again.size:  # a new episode starting where the update was
-                A_after[again] = _epsilon_greedy(q_after[again], u_choice[again], epsilon,
-                                                 model.available(S_after[again]))
+        same = (S_after == S).nonzero()[0]  # (hardly ever empty in a large batch)
+        _patch(q_after, best, same, A[same], new[same] if not double else
+               np.take(tables[0].reshape(-1), cell[same]) + np.take(tables[1].reshape(-1), cell[same]))
+        if sarsa:
+            _sarsa_patch(q_after, A_after, q_SA_next, same, same[runs.t[same] == 0], u_choice, epsilon, model,
+                         S_after, row_start)
         # S <- S' (and A <- A')
         S, q = S_after, q_after
-        if sarsa:
-            A = A_after
+        A, q_SA = (A_after, q_SA_next) if sarsa else (A, q_SA)
         if e is None:
             continue
-        _record_finished(Q_out, tables, runs, runs.finished(e))
-        if runs.remaining <= _TAIL_ROWS and not double:  # the last few runs: each alone is cheaper than the batch
-            _finish_one_by_one(method, model, tables[0], S, A if sarsa else None, runs, uniforms, alpha, gamma,
+        finished = runs.finished(e)
+        _record_finished(Q_out, tables, runs, slot, finished)
+        rows, started = runs.refill(finished)
+        if rows.size:  # the next runs take the rows of finished ones: their initial Q, step size and uniforms
+            tables[:, slot[rows]] = Q_out[started]
+            alpha[rows] = alpha_of_run[started]
+            begin(rows, uniforms.restart(rows, first_run + started))
+        if runs.remaining <= _TAIL_ROWS and runs.started == n_runs and not double:  # the last few runs: each alone
+            _finish_one_by_one(method, model, tables[0], slot, S, A if sarsa else None, runs, uniforms, alpha, gamma,
                                epsilon, limit, Q_out, (outcome_column, start_column, restart_column))
             return
         keep = runs.compact()
-        if keep is not None:  # drop the finished runs from the batch (the tables stay: rows index them by run)
-            alpha, S, q, A = alpha[keep], S[keep], q[keep], A[keep]  # (A: Sarsa's next action)
+        if keep is not None:  # drop the finished runs from the batch (the tables stay: slot indexes them by row)
+            alpha, S, q, A, slot = alpha[keep], S[keep], q[keep], A[keep], slot[keep]  # (A: Sarsa's next action)
             best = None if best is None else best[keep]
-            offset = runs.rows * n_S
+            q_SA, row_start = q_SA[keep], row_start[:keep.size]
+            offset = slot * n_S
             base = offset * n_A
             uniforms.keep(keep)
+
+
+def _old_and_next(method: str, q: np.ndarray, q_after: np.ndarray, A: np.ndarray, A_after: np.ndarray | None,
+                  q_SA: np.ndarray, row_start: np.ndarray, epsilon: float, model: _Model,
+                  S_after: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """``(Q(S, A), the value of S' in the target, the max of each row of q_after)`` of every row, from the rows
+    ``q = Q(S, .)`` and ``q_after = Q(S', .)`` (Sarsa: ``Q(S, A)`` is ``q_SA``, carried, and the value ``Q(S', A')``;
+    it needs no max)."""
+    if method == "sarsa":
+        return q_SA, q_after.reshape(-1).take(row_start + A_after), None
+    best = _row_max(q_after)  # (the next step's choice needs it too)
+    return q.reshape(-1).take(row_start + A), _value(method, q_after, None, epsilon, model, S_after, best), best
+
+
+def _truncated(method: str, value_next: np.ndarray, cut: np.ndarray, q_cut: np.ndarray, u_cut: np.ndarray,
+               epsilon: float, model: _Model, S_cut: np.ndarray) -> np.ndarray:
+    """``value_next`` with the value of S' of the ``cut`` rows (truncated: the next state is a new episode's start,
+    the target's S' is where the episode was cut), from their rows ``q_cut = Q(S', .)`` (Sarsa: A' chosen there)."""
+    A_cut = _epsilon_greedy(q_cut, u_cut, epsilon, model.available(S_cut)) if method == "sarsa" else None
+    value_next = value_next.copy()  # (for Q-learning it is best, which the next step needs)
+    value_next[cut] = _value(method, q_cut, A_cut, epsilon, model, S_cut)
+    return value_next
+
+
+def _write(tables: np.ndarray, cell: np.ndarray, new: np.ndarray, heads: np.ndarray | None) -> None:
+    """Each row's updated ``Q(S, A)`` into its table (Double Q-learning: Q1 where ``heads``, else Q2)."""
+    if heads is None:
+        tables[0].reshape(-1)[cell] = new
+    else:
+        tables[0].reshape(-1)[cell[heads]] = new[heads]
+        tables[1].reshape(-1)[cell[~heads]] = new[~heads]
+
+
+def _sarsa_patch(q_after: np.ndarray, A_after: np.ndarray, q_SA_next: np.ndarray, same: np.ndarray,
+                 again: np.ndarray, u_choice: np.ndarray, epsilon: float, model: _Model, S_after: np.ndarray,
+                 row_start: np.ndarray) -> None:
+    """Sarsa's rows where S' = S, once ``q_after`` is patched: the rows ``again`` started a new episode there, whose
+    A is chosen from the updated Q; and every one reads ``Q(S', A')`` again."""
+    if again.size:
+        A_after[again] = _epsilon_greedy(q_after[again], u_choice[again], epsilon, model.available(S_after[again]))
+    q_SA_next[same] = q_after.reshape(-1).take(row_start[same] + A_after[same])
 
 
 def _patch(q: np.ndarray, best: np.ndarray | None, rows: np.ndarray, A: np.ndarray, values: np.ndarray) -> None:
@@ -836,10 +970,11 @@ def _patch(q: np.ndarray, best: np.ndarray | None, rows: np.ndarray, A: np.ndarr
         best[rows] = _row_max(q[rows])
 
 
-def _record_finished(Q_out: np.ndarray, tables: list, runs: _Runs, finished: np.ndarray) -> None:
+def _record_finished(Q_out: np.ndarray, tables: list, runs: _Runs, slot: np.ndarray, finished: np.ndarray) -> None:
     """The learned Q of the rows ``finished`` into ``Q_out`` (for Double Q-learning the mean of both tables)."""
     if finished.size:
-        Q_out[runs.rows[finished]] = sum(Q[runs.rows[finished]] for Q in tables) / len(tables)
+        which = slot[finished]
+        Q_out[runs.rows[finished]] = tables[0][which] if len(tables) == 1 else (tables[0][which] + tables[1][which]) / 2
 
 
 class _OneRun:
@@ -909,15 +1044,16 @@ class _OneRun:
         return min(bisect.bisect_right(self.initial, u), self.model.n_states - 1)
 
 
-def _finish_one_by_one(method: str, model: _Model, Q: np.ndarray, S: np.ndarray, A: np.ndarray | None, runs: _Runs,
-                       uniforms: _Uniforms, alpha: np.ndarray, gamma: float, epsilon: float, limit: int | None,
-                       Q_out: np.ndarray, columns: tuple[int | None, int | None, int]) -> None:
-    """The runs of the batch still going, each finished alone by :class:`_OneRun`, from where the batch left it."""
+def _finish_one_by_one(method: str, model: _Model, Q: np.ndarray, slot: np.ndarray, S: np.ndarray,
+                       A: np.ndarray | None, runs: _Runs, uniforms: _Uniforms, alpha: np.ndarray, gamma: float,
+                       epsilon: float, limit: int | None, Q_out: np.ndarray,
+                       columns: tuple[int | None, int | None, int]) -> None:
+    """The runs of the batch still going, each finished alone by :class:`_OneRun`, from where the batch left it
+    (``slot``: each row's table in ``Q``)."""
     one = _OneRun(method, model, epsilon)
     for i in np.flatnonzero(runs.k < runs.n_episodes).tolist():
-        run = runs.rows[i]  # (the tables' row of batch row i)
-        Q_out[run] = _finish_run(one, Q[run].tolist(), int(S[i]), -1 if A is None else int(A[i]), i, runs, uniforms,
-                                 float(alpha[i]), gamma, limit, columns)
+        Q_out[runs.rows[i]] = _finish_run(one, Q[slot[i]].tolist(), int(S[i]), -1 if A is None else int(A[i]), i,
+                                          runs, uniforms, float(alpha[i]), gamma, limit, columns)
 
 
 def _finish_run(one: _OneRun, Q: list, S: int, A: int, i: int, runs: _Runs, uniforms: _Uniforms, alpha: float,
@@ -926,12 +1062,11 @@ def _finish_run(one: _OneRun, Q: list, S: int, A: int, i: int, runs: _Runs, unif
     outcome_column, start_column, restart_column = columns
     sarsa, run = one.method == "sarsa", int(runs.rows[i])
     t, G, k = int(runs.t[i]), float(runs.G[i]), int(runs.k[i])
-    generator, width = uniforms.generators[i], uniforms.width
-    block, position, stream = np.empty(uniforms.steps * width), 0, uniforms.rest(i)
+    width, blocks = uniforms.width, uniforms.stream(i)
+    position, stream = 0, next(blocks)
     while k < runs.n_episodes:
         if position == len(stream):  # the next block of this run's uniforms
-            generator.random(out=block)
-            position, stream = 0, block.tolist()
+            position, stream = 0, next(blocks)
         u = stream[position:position + width]
         position += width
         q = Q[S]
@@ -961,12 +1096,13 @@ def _finish_run(one: _OneRun, Q: list, S: int, A: int, i: int, runs: _Runs, unif
     return Q
 
 def _where_next(S_next: np.ndarray, e: np.ndarray | None, u: np.ndarray, model: _Model, start_column: int | None,
-                restart_column: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(S_after, u_choice)``: each run's next state (S', or the next episode's start) and its choice's uniform."""
+                restart_column: int, in_place: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """``(S_after, u_choice)``: each run's next state (S', or the next episode's start) and its choice's uniform
+    (``in_place``: ``S_after`` is ``S_next``, changed)."""
     if e is None:
         return S_next, u[0]
-    S_after = S_next.copy()
-    S_after[e] = model.starts(None if start_column is None else u[start_column, e], e.size)
+    S_after = S_next if in_place else S_next.copy()
+    S_after[e] = model.starts(None if start_column is None else u[start_column, e])
     u_choice = u[0]
     if restart_column:  # Sarsa after a truncation: the next episode's A has a uniform of its own
         u_choice = u_choice.copy()
@@ -995,7 +1131,7 @@ def _prediction(algorithm: str, method: str, mdp, pi, n_runs, alpha, gamma, n_ep
     if record_every is not None:
         record_every = check_positive_int(record_every, "record_every")
     n_S = model.n_states
-    V = _initial_table(V_init, (n_S,), n_runs, "V")
+    V = np.array(_initial_table(V_init, (n_S,), n_runs, "V"), order="C")  # (updated through reshape(-1) views)
     deterministic = bool(np.all(pi.max(axis=1) == 1.0))
     choose = _policy_sampler(pi)
     outcome_column, start_column, width = model.columns(int(not deterministic))
@@ -1010,7 +1146,8 @@ def _prediction(algorithm: str, method: str, mdp, pi, n_runs, alpha, gamma, n_ep
     runs = _Runs(algorithm, n_runs, n_episodes, limit, returns, lengths)
     trajectory: list[tuple[np.ndarray, np.ndarray]] = []  # (S_t, R_{t+1}) of every row, for Monte Carlo
     first = uniforms.next()
-    S = model.starts(None if start_column is None else first[start_column], n_runs)
+    S = np.empty(n_runs, dtype=np.intp)
+    S[:] = model.starts(None if start_column is None else first[start_column])
     offset = np.arange(n_runs) * n_S
     flat = V.reshape(-1)
     while runs.rows.size:
@@ -1037,7 +1174,7 @@ def _prediction(algorithm: str, method: str, mdp, pi, n_runs, alpha, gamma, n_ep
         if history is not None:
             seen = e[(runs.k[e] <= n_episodes) & (runs.k[e] % record_every == 0)]
             history[runs.rows[seen], runs.k[seen] // record_every] = V[seen]
-        S[e] = model.starts(None if start_column is None else u[start_column, e], e.size)
+        S[e] = model.starts(None if start_column is None else u[start_column, e])
         finished = runs.finished(e)
         V_out[runs.rows[finished]] = V[finished]
         keep = runs.compact()

@@ -10,7 +10,8 @@ Three kinds of evidence that the batch runs the boxes:
   4 standard errors of the difference (each SE the sample SD over runs / sqrt(runs); a false alarm
   has probability about 6e-5 per comparison). Fixed seeds, so a pass is reproducible.
 * **Independence.** A run's numbers depend on the seed and its run number only: the same run
-  alone, in a batch of 8, or in chunks of 3 gives the same bits.
+  alone, in a batch of 8, or in a batch of 3 rows (each run taking the row of one that finished)
+  gives the same bits. The streams are SplitMix64's, checked against its published outputs.
 """
 
 from __future__ import annotations
@@ -127,9 +128,10 @@ def test_prediction_equals_the_box_with_a_deterministic_policy(method, start, li
 @pytest.mark.parametrize("method", list(CONTROL))
 @pytest.mark.parametrize("model", ["frozen_lake", "random_mdp"])
 def test_a_run_has_the_same_bits_alone_in_a_batch_and_in_chunks(method, model, monkeypatch):
-    """Run i draws from its own stream, SeedSequence(seed, spawn_key=(i,)): alone, among 8, in chunks of 3: same bits.
+    """Run i draws from its own stretch of one stream: alone, among 8, in a batch of 3 rows: the same bits.
 
-    FrozenLake's moves are random (the outcome's uniform); the random MDP's starts are too.
+    FrozenLake's moves are random (the outcome's uniform); the random MDP's starts are too. With
+    3 rows for 8 runs, runs 3..7 start in the rows of runs that finished, at other steps of the batch.
     """
     mdp = frozen_lake() if model == "frozen_lake" else random_mdp(6, 3, seed=4)
     kwargs = dict(alpha=0.5, epsilon=0.2, n_episodes=30, seed=11, max_episode_steps=50)
@@ -138,13 +140,73 @@ def test_a_run_has_the_same_bits_alone_in_a_batch_and_in_chunks(method, model, m
         alone = CONTROL[method](mdp, 1, first_run=i, **kwargs)
         assert_equal(alone.Q[0], batch.Q[i], f"{method}_runs: run {i} alone differs from run {i} among 8")
         assert_equal(alone.episode_returns[0], batch.episode_returns[i], f"{method}_runs: returns of run {i}")
-    monkeypatch.setattr(td_batch, "_CHUNK_ROWS", 3)
+    monkeypatch.setattr(td_batch, "_BATCH_ROWS", 3)
     chunked = CONTROL[method](mdp, 8, **kwargs)
-    assert_equal(chunked.Q, batch.Q, f"{method}_runs: runs cut into chunks of 3 differ from one batch of 8")
+    assert_equal(chunked.Q, batch.Q, f"{method}_runs: 8 runs in 3 rows differ from 8 runs in 8 rows")
+    assert_equal(chunked.episode_lengths, batch.episode_lengths, f"{method}_runs: lengths in 3 rows")
     again = CONTROL[method](mdp, 8, **kwargs)
     assert_equal(again.episode_lengths, batch.episode_lengths, "same seed, same bits")
     other = CONTROL[method](mdp, 8, **{**kwargs, "seed": 12})
     assert not np.array_equal(other.episode_lengths, batch.episode_lengths), "another seed gives other runs"
+
+
+def test_the_streams_are_splitmix64():
+    """Run 0 of a key reads SplitMix64 from that state: its published first outputs for states 0 and 1234567.
+
+    The outputs as 64-bit integers are those printed by the algorithm's reference C code (state 0:
+    0xe220a8397b1dcdaf, 0x6e789e6aa1b965f4, 0x06c45d188009454f; state 1234567: 6457827717110365317,
+    3203168211198807973, 9817491932198370423); a double is the top 53 bits times 2**-53.
+    """
+    published = {0: [0xE220A8397B1DCDAF, 0x6E789E6AA1B965F4, 0x06C45D188009454F],
+                 1234567: [6457827717110365317, 3203168211198807973, 9817491932198370423]}
+    origins = np.array(list(published), dtype=np.uint64)
+    drawn = td_batch._splitmix64(origins, 0, 3)
+    assert_equal(drawn, np.array([[z >> 11 for z in zs] for zs in published.values()]).T * 2.0**-53,
+                 "SplitMix64's first three outputs from states 0 and 1234567")
+    assert_equal(td_batch._splitmix64(origins, 2, 1), drawn[2:], "number 2 drawn on its own")
+
+
+def test_each_run_reads_its_own_stretch_of_the_stream():
+    """Run i's number n is SplitMix64's number i * 2**40 + n: the engine's streams against a plain-integer reading.
+
+    Also a block drawn for several runs at once, continued row by row (the tail), and restarted
+    for another run: each equals the plain reading of that run's stretch.
+    """
+    mask = 2**64 - 1
+
+    def number(key: int, run: int, n: int) -> float:  # SplitMix64, written with Python integers
+        z = (key + (run * 2**40 + n + 1) * 0x9E3779B97F4A7C15) & mask
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+        return ((z ^ (z >> 31)) >> 11) * 2.0**-53
+
+    uniforms = td_batch._Uniforms(seed=7, first_run=5, n_runs=3, width=2)
+    key = int(uniforms.key)
+    steps = [uniforms.next().copy() for _ in range(uniforms.steps + 3)]  # (into the second block)
+    for row in range(3):
+        stream = np.concatenate([step[:, row] for step in steps])
+        assert_equal(stream, [number(key, 5 + row, n) for n in range(stream.size)], f"run {5 + row}'s stream")
+    first = uniforms.restart(np.array([1]), np.array([40]))  # row 1 starts run 40
+    taken = [uniforms.next()[:, 1] for _ in range(uniforms.steps)]
+    assert_equal(np.concatenate([first[:, 0], *taken]), [number(key, 40, n) for n in range(2 * (uniforms.steps + 1))],
+                 "a run started in a row mid-block reads its stream from its number 0")
+    rest, taken = next(uniforms.stream(1)), 2 * (uniforms.steps + 1)
+    assert_equal(rest, [number(key, 40, n) for n in range(taken, taken + len(rest))],
+                 "the row's numbers not taken yet, for the plain-Python tail")
+
+
+def test_the_uniforms_are_uniform_and_the_runs_uncorrelated():
+    """200,000 numbers of each of 4 runs: mean 1/2, variance 1/12, and each pair of runs' correlation 0.
+
+    Each within 4.5 standard errors: the mean's SE is sqrt(1/12 / n), the variance's sqrt(1/180 / n)
+    (the variance of (U - 1/2)**2 is 1/80 - 1/144 = 1/180), a correlation's 1 / sqrt(n).
+    """
+    n = 200_000
+    u = td_batch._splitmix64(td_batch._Uniforms(seed=3, first_run=0, n_runs=4, width=1).origin, 0, n)
+    assert np.all(np.abs(u.mean(axis=0) - 0.5) < 4.5 * np.sqrt(1 / 12 / n)), u.mean(axis=0)
+    assert np.all(np.abs(u.var(axis=0) - 1 / 12) < 4.5 * np.sqrt(1 / 180 / n)), u.var(axis=0)
+    correlation = np.corrcoef(u.T)[np.triu_indices(4, 1)]
+    assert np.all(np.abs(correlation) < 4.5 / np.sqrt(n)), correlation
 
 
 @pytest.mark.parametrize("method", list(PREDICTION))
