@@ -24,8 +24,10 @@ by side in one process, each number the median of the repeats:
 A run-step is one step of one run (one update). Rates are run-steps per CPU second
 (``time.process_time``: the other processes of a shared machine do not count). The issue's
 target: the engine at >= 20x the per-run loop. Compare ratios from one run of this script only
-(the machine's speed moves by a tenth from hour to hour); docs/chapter6.md has the last
-measurement and where a step's time goes.
+(the machine's speed moves by a tenth from hour to hour); each repeat times the loop and then at
+once the engine's largest batch, and the ratio is the median over the repeats of those two
+neighbours' ratio.
+docs/chapter6.md has the last measurement and where a step's time goes.
 
 Run: ``python benchmarks/td_batch.py [--repeats 3] [--quick] [--floor]``.
 """
@@ -119,11 +121,14 @@ def main() -> None:
     header = f"{'method':16s} {'per-run loop':>14s}" + "".join(f" {f'engine, R={R:,}':>18s}" for R in batches)
     print(header + f" {'Figure 6.3 asympt.':>18s}   ratio (largest R / loop)")
     for method in METHODS:
-        loop = np.median([loop_rate(method, loop_runs) for _ in range(args.repeats)])
-        engine = [np.median([engine_rate(method, R) for _ in range(args.repeats)]) for R in batches]
-        figure = np.median([figure_6_3_rate(method, asymptotic) for _ in range(args.repeats)])
+        # Each repeat times the loop and at once the largest batch, so that a ratio compares neighbours in time.
+        repeats = np.array([[loop_rate(method, loop_runs), *(engine_rate(method, R) for R in batches[::-1]),
+                             figure_6_3_rate(method, asymptotic)] for _ in range(args.repeats)])
+        loop, *engine, figure = np.median(repeats, axis=0)
+        engine = engine[::-1]
+        ratio = np.median(repeats[:, 1] / repeats[:, 0])
         print(f"{method:16s} {loop:14,.0f}" + "".join(f" {rate:18,.0f}" for rate in engine)
-              + f" {figure:18,.0f}   {engine[-1] / loop:.1f}x")
+              + f" {figure:18,.0f}   {ratio:.1f}x")
         if args.floor and method == "sarsa":
             floor = np.median([floor_rate(n_steps=300 if args.quick else 3000) for _ in range(args.repeats)])
             print(f"{'  Sarsa floor':16s} {'':14s} {'':18s} {floor:18,.0f}   ({floor / loop:.1f}x the loop: the bare "

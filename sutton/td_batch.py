@@ -671,11 +671,15 @@ def _control(algorithm: str, method: str, mdp, n_runs, alpha, gamma, epsilon, n_
                                                               max_episode_steps, first_run)
     epsilon = check_probability(epsilon, "epsilon")
     Q = _initial_table(Q_init, (model.n_states, model.n_actions), n_runs, "Q")
-    Q_out = np.where(model.mask, Q, -np.inf)  # (a new C-ordered array: the engine writes its rows)
+    if Q.strides[0] == 0:  # every run starts from one table: masked once, still a view
+        Q_start = np.broadcast_to(np.where(model.mask, Q[0], -np.inf), Q.shape)
+    else:
+        Q_start = np.where(model.mask, Q, -np.inf)
+    Q_out = np.empty(Q.shape)  # (each run's row is written when it finishes)
     returns = np.zeros((n_runs, n_episodes))
     lengths = np.zeros((n_runs, n_episodes), dtype=np.int64)
-    _control_runs(algorithm, method, model, Q_out, alpha, gamma, epsilon, n_episodes, limit, seed, first_run,
-                  returns, lengths)
+    _control_runs(algorithm, method, model, Q_start, Q_out, alpha, gamma, epsilon, n_episodes, limit, seed,
+                  first_run, returns, lengths)
     return TDControlRuns(Q=Q_out, episode_returns=returns, episode_lengths=lengths,
                                 action_mask=model.mask.copy())
 
@@ -729,13 +733,17 @@ class _Runs:
         e = ended.nonzero()[0]
         if not e.size:
             return None
-        record = e[k[e] < self.n_episodes]
-        where = self.rows[record] * self.n_episodes + k[record]  # (run, episode) in the flattened arrays
+        k_e, t_e = k[e], t[e]
+        record, k_record, t_record = e, k_e, t_e
+        if self.rows.size > self.remaining - (self.n_runs - self.started):  # rows of finished runs: not recorded
+            going = k_e < self.n_episodes
+            record, k_record, t_record = e[going], k_e[going], t_e[going]
+        where = self.rows[record] * self.n_episodes + k_record  # (run, episode) in the flattened arrays
         self._flat[0][where] = self.G[record]
-        self._flat[1][where] = t[record]
-        k[e] += 1
+        self._flat[1][where] = t_record
+        k[e] = k_e + 1
         self.G[e] = 0.0
-        self.t_ended = t[e]  # the lengths of the episodes that just ended, row by row of e
+        self.t_ended = t_e  # the lengths of the episodes that just ended, row by row of e
         t[e] = 0
         return e
 
@@ -804,10 +812,10 @@ def _double_q_target(tables: list, index_next: np.ndarray, cell: np.ndarray, coi
     return value_next, old, heads
 
 
-def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray, alpha: np.ndarray, gamma: float,
-                  epsilon: float, n_episodes: int, limit: int | None, seed, first_run: int, returns: np.ndarray,
-                  lengths: np.ndarray) -> None:
-    """The control boxes for the runs of ``Q_out`` (their initial tables, overwritten with the learned ones).
+def _control_runs(algorithm: str, method: str, model: _Model, Q_start: np.ndarray, Q_out: np.ndarray,
+                  alpha: np.ndarray, gamma: float, epsilon: float, n_episodes: int, limit: int | None, seed,
+                  first_run: int, returns: np.ndarray, lengths: np.ndarray) -> None:
+    """The control boxes for runs starting from the tables ``Q_start``; their learned tables into ``Q_out``.
 
     Each row of the arrays is one run; the batch has at most :data:`_BATCH_ROWS` rows, and when a
     row's run has finished its episodes the next run not started yet takes the row (its table,
@@ -818,10 +826,10 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
     tables keep a table per row of the full batch (``slot``): dropping rows at the end cuts the
     step's arrays only (``offset`` points each row at its table).
     """
-    n_runs, n_S, n_A = Q_out.shape
+    n_runs, n_S, n_A = Q_start.shape
     n_rows = min(n_runs, _BATCH_ROWS)
     sarsa, double = method == "sarsa", method == "double_q_learning"
-    tables = np.repeat(Q_out[None, :n_rows], 1 + double, axis=0)  # Q (Q1 and Q2) of each row's run
+    tables = np.repeat(Q_start[None, :n_rows], 1 + double, axis=0)  # Q (Q1 and Q2) of each row's run
     # The uniforms of a step: the choice; the coin (Double Q); Sarsa's A of a new episode after a truncation;
     # then the dynamics'.
     restart_column = 1 if (sarsa and limit is not None) else 0
@@ -891,11 +899,12 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
         _write(tables, cell, new, heads if double else None)
         # Q(S_after, .) changed where S_after = S; a new episode's A is chosen from the updated Q
         same = (S_after == S).nonzero()[0]  # (hardly ever empty in a large batch)
-        _patch(q_after, best, same, A[same], new[same] if not double else
-               np.take(tables[0].reshape(-1), cell[same]) + np.take(tables[1].reshape(-1), cell[same]))
         if sarsa:
-            _sarsa_patch(q_after, A_after, q_SA_next, same, same[runs.t[same] == 0], u_choice, epsilon, model,
-                         S_after, row_start)
+            _sarsa_patch(q_after, A, A_after, q_SA_next, same, new, runs.t, u_choice, epsilon, model, S_after,
+                         row_start)
+        else:
+            _patch(q_after, best, same, A[same], new[same] if not double else
+                   np.take(tables[0].reshape(-1), cell[same]) + np.take(tables[1].reshape(-1), cell[same]))
         # S <- S' (and A <- A')
         S, q = S_after, q_after
         A, q_SA = (A_after, q_SA_next) if sarsa else (A, q_SA)
@@ -905,7 +914,7 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_out: np.ndarray,
         _record_finished(Q_out, tables, runs, slot, finished)
         rows, started = runs.refill(finished)
         if rows.size:  # the next runs take the rows of finished ones: their initial Q, step size and uniforms
-            tables[:, slot[rows]] = Q_out[started]
+            tables[:, slot[rows]] = Q_start[started]
             alpha[rows] = alpha_of_run[started]
             begin(rows, uniforms.restart(rows, first_run + started))
         if runs.remaining <= _TAIL_ROWS and runs.started == n_runs and not double:  # the last few runs: each alone
@@ -953,14 +962,19 @@ def _write(tables: np.ndarray, cell: np.ndarray, new: np.ndarray, heads: np.ndar
         tables[1].reshape(-1)[cell[~heads]] = new[~heads]
 
 
-def _sarsa_patch(q_after: np.ndarray, A_after: np.ndarray, q_SA_next: np.ndarray, same: np.ndarray,
-                 again: np.ndarray, u_choice: np.ndarray, epsilon: float, model: _Model, S_after: np.ndarray,
-                 row_start: np.ndarray) -> None:
-    """Sarsa's rows where S' = S, once ``q_after`` is patched: the rows ``again`` started a new episode there, whose
-    A is chosen from the updated Q; and every one reads ``Q(S', A')`` again."""
+def _sarsa_patch(q_after: np.ndarray, A: np.ndarray, A_after: np.ndarray, q_SA_next: np.ndarray, same: np.ndarray,
+                 new: np.ndarray, t: np.ndarray, u_choice: np.ndarray, epsilon: float, model: _Model,
+                 S_after: np.ndarray, row_start: np.ndarray) -> None:
+    """Sarsa's rows ``same``, where S' = S and the update changed Q(S', A): ``Q(S', A')`` (the next step's Q(S, A))
+    is the new value where A' = A; and a row that has just started a new episode there (``t = 0``) chooses its A
+    again, from its row of ``q_after`` updated. (Sarsa reads ``q_after`` for nothing else: the other rows are left.)"""
+    hit = same[A_after[same] == A[same]]
+    q_SA_next[hit] = new[hit]
+    again = same[t[same] == 0]
     if again.size:
+        _patch(q_after, None, again, A[again], new[again])
         A_after[again] = _epsilon_greedy(q_after[again], u_choice[again], epsilon, model.available(S_after[again]))
-    q_SA_next[same] = q_after.reshape(-1).take(row_start[same] + A_after[same])
+        q_SA_next[again] = q_after.reshape(-1).take(row_start[again] + A_after[again])
 
 
 def _patch(q: np.ndarray, best: np.ndarray | None, rows: np.ndarray, A: np.ndarray, values: np.ndarray) -> None:
