@@ -822,7 +822,8 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_start: np.ndarra
     step size and uniforms), so the batch stays full until the last runs. ``q`` holds every
     run's row ``Q(S, .)`` of its current state (for Double Q-learning, ``Q1(S, .) + Q2(S, .)``),
     carried from the step before: the target's row ``Q(S', .)`` becomes it, patched where the
-    update changed it (when S' = S); so ``Q(S, A)`` is read from ``q``, not from the tables. The
+    update changed it (when S' = S); so ``Q(S, A)`` is read from ``q``, not from the tables (Sarsa
+    carries ``Q(S, A)`` itself in ``q_SA`` and patches ``q`` only where it chooses again). The
     tables keep a table per row of the full batch (``slot``): dropping rows at the end cuts the
     step's arrays only (``offset`` points each row at its table).
     """
