@@ -690,9 +690,9 @@ class _Runs:
     The batch has ``n_rows`` rows for ``n_runs`` runs (the first ``n_rows`` runs start at once).
     :meth:`step` counts one step of every row, applies the time limit (or raises the endless-episode
     error), and records the episodes that ended in ``returns`` and ``lengths``; :meth:`refill`
-    gives rows of finished runs to the next runs not started yet; :meth:`compact` drops the rows whose runs have
-    finished all their episodes once they are a quarter of the batch (until then they keep
-    stepping, unrecorded: cheaper than copying the arrays at every end).
+    gives rows of finished runs to the next runs not started yet; :meth:`compact` drops the rows
+    whose runs have finished all their episodes once they are a quarter of the batch (until then
+    they keep stepping, unrecorded: cheaper than copying the arrays at every end).
     """
 
     def __init__(self, algorithm: str, n_runs: int, n_episodes: int, limit: int | None, returns: np.ndarray,
@@ -779,7 +779,7 @@ class _Runs:
             return finished[:0], finished[:0]
         rows = np.concatenate(self._idle)
         runs = np.arange(self.started, min(self.n_runs, self.started + rows.size))
-        rows, self._idle, self._n_idle = rows[:runs.size], [], 0  # (rows left over once every run has started: idle)
+        rows, self._idle, self._n_idle = rows[:runs.size], [], 0  # (rows beyond the last run stay: compact drops them)
         self.started += runs.size
         self.rows[rows], self.k[rows], self.t[rows], self.G[rows] = runs, 0, 0, 0.0
         return rows, runs
