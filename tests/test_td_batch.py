@@ -150,6 +150,28 @@ def test_a_run_has_the_same_bits_alone_in_a_batch_and_in_chunks(method, model, m
     assert not np.array_equal(other.episode_lengths, batch.episode_lengths), "another seed gives other runs"
 
 
+@pytest.mark.parametrize("method", list(CONTROL))
+@pytest.mark.parametrize("model", ["cliff_walking", "frozen_lake"])
+def test_runs_refilling_rows_give_the_bits_of_one_batch(method, model, monkeypatch):
+    """300 runs in 128 rows (172 of them start in the rows of finished ones) equal 300 runs in 300 rows, bit for bit.
+
+    No run is finished alone in plain Python (``_TAIL_ROWS = 0``), so the rows that wait for the
+    next runs (two at a time with 128 rows: they go on stepping, unrecorded, meanwhile), the new
+    runs' tables, step sizes, counts, returns and uniforms, and the batch shrinking at the end are
+    all tested. Cliff walking pays -1 a step (a return carried over from a finished run would
+    show) and its runs finish at different steps; FrozenLake's moves are random, and its episodes
+    are cut at 20 steps.
+    """
+    mdp, limit = (cliff_walking(), None) if model == "cliff_walking" else (frozen_lake(), 20)
+    monkeypatch.setattr(td_batch, "_TAIL_ROWS", 0)
+    kwargs = dict(alpha=np.linspace(0.1, 1.0, 300), epsilon=0.2, n_episodes=15, seed=21, max_episode_steps=limit)
+    whole = CONTROL[method](mdp, 300, **kwargs)
+    monkeypatch.setattr(td_batch, "_BATCH_ROWS", 128)
+    refilled = CONTROL[method](mdp, 300, **kwargs)
+    for name in ("Q", "episode_returns", "episode_lengths"):
+        assert_equal(getattr(refilled, name), getattr(whole, name), f"{method}_runs: {name} of 300 runs in 128 rows")
+
+
 def test_the_streams_are_splitmix64():
     """Run 0 of a key reads SplitMix64 from that state: its published first outputs for states 0 and 1234567.
 
