@@ -823,7 +823,7 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_start: np.ndarra
     run's row ``Q(S, .)`` of its current state (for Double Q-learning, ``Q1(S, .) + Q2(S, .)``),
     carried from the step before: the target's row ``Q(S', .)`` becomes it, patched where the
     update changed it (when S' = S); so ``Q(S, A)`` is read from ``q``, not from the tables (Sarsa
-    carries ``Q(S, A)`` itself in ``q_SA`` and patches ``q`` only where it chooses again). The
+    reads ``Q(S, A)`` from the tables, and patches ``q`` only where it chooses again). The
     tables keep a table per row of the full batch (``slot``): dropping rows at the end cuts the
     step's arrays only (``offset`` points each row at its table).
     """
@@ -855,11 +855,9 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_start: np.ndarra
             best[rows] = _row_max(q[rows])
         if sarsa:  # Choose A from S using the policy derived from Q (epsilon-greedy)
             A[rows] = _epsilon_greedy(q[rows], first[0], epsilon, model.available(S[rows]))
-            q_SA[rows] = q.reshape(-1).take(row_start[rows] + A[rows])
 
     S, q, A = np.empty(n_rows, dtype=np.intp), np.empty((n_rows, n_A)), np.empty(n_rows, dtype=np.intp)
     row_start = np.arange(n_rows) * n_A  # row r's q(a) is entry row_start[r] + a of q flattened
-    q_SA = np.empty(n_rows)  # Sarsa: Q(S, A) of each row (read from q_after as Q(S', A') the step before)
     best = None  # Q-learning and Expected Sarsa: the max of each row of q, found for the target of the step before
     A_after = None  # Sarsa: each row's A', chosen at each step
     begin(slot, uniforms.next())
@@ -883,9 +881,8 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_start: np.ndarra
             value_next, old, heads = _double_q_target(tables, offset + S_next, cell, u[1],
                                                       model.available(S_next))
         else:
-            old, value_next, best = _old_and_next(method, q, q_after, A, A_after, q_SA, row_start, epsilon, model,
-                                                  S_after)
-            q_SA_next = value_next  # (Sarsa: Q(S', A'), the next step's Q(S, A))
+            old, value_next, best = _old_and_next(method, tables[0], cell, q, q_after, A, A_after, row_start,
+                                                  epsilon, model, S_after)
             cut = runs.truncated(e, terminated)
             if cut.size:  # truncated: the target still needs S' (and Sarsa an A' there)
                 value_next = _truncated(method, value_next, cut, rows_of(S_next[cut], cut), u[0, cut], epsilon,
@@ -899,16 +896,16 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_start: np.ndarra
         new += old
         _write(tables, cell, new, heads if double else None)
         # Q(S_after, .) changed where S_after = S; a new episode's A is chosen from the updated Q
-        same = (S_after == S).nonzero()[0]  # (hardly ever empty in a large batch)
         if sarsa:
-            _sarsa_patch(q_after, A, A_after, q_SA_next, same, new, runs.t, u_choice, epsilon, model, S_after,
-                         row_start)
+            if e is not None:
+                _sarsa_again(q_after, A, A_after, e[S_after[e] == S[e]], new, u_choice, epsilon, model, S_after)
         else:
+            same = (S_after == S).nonzero()[0]  # (hardly ever empty in a large batch)
             _patch(q_after, best, same, A[same], new[same] if not double else
                    np.take(tables[0].reshape(-1), cell[same]) + np.take(tables[1].reshape(-1), cell[same]))
         # S <- S' (and A <- A')
         S, q = S_after, q_after
-        A, q_SA = (A_after, q_SA_next) if sarsa else (A, q_SA)
+        A = A_after if sarsa else A
         if e is None:
             continue
         finished = runs.finished(e)
@@ -926,20 +923,20 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_start: np.ndarra
         if keep is not None:  # drop the finished runs from the batch (the tables stay: slot indexes them by row)
             alpha, S, q, A, slot = alpha[keep], S[keep], q[keep], A[keep], slot[keep]  # (A: Sarsa's next action)
             best = None if best is None else best[keep]
-            q_SA, row_start = q_SA[keep], row_start[:keep.size]
+            row_start = row_start[:keep.size]
             offset = slot * n_S
             base = offset * n_A
             uniforms.keep(keep)
 
 
-def _old_and_next(method: str, q: np.ndarray, q_after: np.ndarray, A: np.ndarray, A_after: np.ndarray | None,
-                  q_SA: np.ndarray, row_start: np.ndarray, epsilon: float, model: _Model,
+def _old_and_next(method: str, Q: np.ndarray, cell: np.ndarray, q: np.ndarray, q_after: np.ndarray, A: np.ndarray,
+                  A_after: np.ndarray | None, row_start: np.ndarray, epsilon: float, model: _Model,
                   S_after: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """``(Q(S, A), the value of S' in the target, the max of each row of q_after)`` of every row, from the rows
-    ``q = Q(S, .)`` and ``q_after = Q(S', .)`` (Sarsa: ``Q(S, A)`` is ``q_SA``, carried, and the value ``Q(S', A')``;
-    it needs no max)."""
+    ``q = Q(S, .)`` and ``q_after = Q(S', .)`` (Sarsa: ``Q(S, A)`` from the table ``Q`` at ``cell``, and the value
+    ``Q(S', A')``; it needs no max)."""
     if method == "sarsa":
-        return q_SA, q_after.reshape(-1).take(row_start + A_after), None
+        return Q.reshape(-1).take(cell), q_after.reshape(-1).take(row_start + A_after), None
     best = _row_max(q_after)  # (the next step's choice needs it too)
     return q.reshape(-1).take(row_start + A), _value(method, q_after, None, epsilon, model, S_after, best), best
 
@@ -963,19 +960,14 @@ def _write(tables: np.ndarray, cell: np.ndarray, new: np.ndarray, heads: np.ndar
         tables[1].reshape(-1)[cell[~heads]] = new[~heads]
 
 
-def _sarsa_patch(q_after: np.ndarray, A: np.ndarray, A_after: np.ndarray, q_SA_next: np.ndarray, same: np.ndarray,
-                 new: np.ndarray, t: np.ndarray, u_choice: np.ndarray, epsilon: float, model: _Model,
-                 S_after: np.ndarray, row_start: np.ndarray) -> None:
-    """Sarsa's rows ``same``, where S' = S and the update changed Q(S', A): ``Q(S', A')`` (the next step's Q(S, A))
-    is the new value where A' = A; and a row that has just started a new episode there (``t = 0``) chooses its A
-    again, from its row of ``q_after`` updated. (Sarsa reads ``q_after`` for nothing else: the other rows are left.)"""
-    hit = same[A_after[same] == A[same]]
-    q_SA_next[hit] = new[hit]
-    again = same[t[same] == 0]
+def _sarsa_again(q_after: np.ndarray, A: np.ndarray, A_after: np.ndarray, again: np.ndarray, new: np.ndarray,
+                 u_choice: np.ndarray, epsilon: float, model: _Model, S_after: np.ndarray) -> None:
+    """Sarsa's rows ``again``, which have just started a new episode in the state S they left (S_after = S): the
+    update changed their row of ``q_after``, so they choose their A again, from the row updated. (Sarsa reads
+    ``q_after`` for nothing else: the other rows are left.)"""
     if again.size:
         _patch(q_after, None, again, A[again], new[again])
         A_after[again] = _epsilon_greedy(q_after[again], u_choice[again], epsilon, model.available(S_after[again]))
-        q_SA_next[again] = q_after.reshape(-1).take(row_start[again] + A_after[again])
 
 
 def _patch(q: np.ndarray, best: np.ndarray | None, rows: np.ndarray, A: np.ndarray, values: np.ndarray) -> None:
