@@ -897,8 +897,7 @@ def _control_runs(algorithm: str, method: str, model: _Model, Q_start: np.ndarra
         _write(tables, cell, new, heads if double else None)
         # Q(S_after, .) changed where S_after = S; a new episode's A is chosen from the updated Q
         if sarsa:
-            if e is not None:
-                _sarsa_again(q_after, A, A_after, e[S_after[e] == S[e]], new, u_choice, epsilon, model, S_after)
+            _sarsa_again(q_after, A, A_after, e, S, new, u_choice, epsilon, model, S_after)
         else:
             same = (S_after == S).nonzero()[0]  # (hardly ever empty in a large batch)
             _patch(q_after, best, same, A[same], new[same] if not double else
@@ -960,11 +959,14 @@ def _write(tables: np.ndarray, cell: np.ndarray, new: np.ndarray, heads: np.ndar
         tables[1].reshape(-1)[cell[~heads]] = new[~heads]
 
 
-def _sarsa_again(q_after: np.ndarray, A: np.ndarray, A_after: np.ndarray, again: np.ndarray, new: np.ndarray,
-                 u_choice: np.ndarray, epsilon: float, model: _Model, S_after: np.ndarray) -> None:
-    """Sarsa's rows ``again``, which have just started a new episode in the state S they left (S_after = S): the
-    update changed their row of ``q_after``, so they choose their A again, from the row updated. (Sarsa reads
-    ``q_after`` for nothing else: the other rows are left.)"""
+def _sarsa_again(q_after: np.ndarray, A: np.ndarray, A_after: np.ndarray, e: np.ndarray | None, S: np.ndarray,
+                 new: np.ndarray, u_choice: np.ndarray, epsilon: float, model: _Model, S_after: np.ndarray) -> None:
+    """Sarsa's rows among ``e`` (those whose episode ended, or None) that start the next episode in the state S they
+    left (S_after = S): the update changed their row of ``q_after``, so they choose their A again, from the row
+    updated. (Sarsa reads ``q_after`` for nothing else: the other rows are left.)"""
+    if e is None:
+        return
+    again = e[S_after[e] == S[e]]
     if again.size:
         _patch(q_after, None, again, A[again], new[again])
         A_after[again] = _epsilon_greedy(q_after[again], u_choice[again], epsilon, model.available(S_after[again]))
