@@ -795,7 +795,7 @@ class _Runs:
         return keep
 
 
-def _double_q_target(tables: list, index_next: np.ndarray, cell: np.ndarray, coin: np.ndarray,
+def _double_q_target(tables: np.ndarray, index_next: np.ndarray, cell: np.ndarray, coin: np.ndarray,
                      n_available: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Double Q-learning's ``(value of S', Q(S, A) of the table updated, heads)`` for every row.
 
@@ -979,7 +979,8 @@ def _patch(q: np.ndarray, best: np.ndarray | None, rows: np.ndarray, A: np.ndarr
         best[rows] = _row_max(q[rows])
 
 
-def _record_finished(Q_out: np.ndarray, tables: list, runs: _Runs, slot: np.ndarray, finished: np.ndarray) -> None:
+def _record_finished(Q_out: np.ndarray, tables: np.ndarray, runs: _Runs, slot: np.ndarray,
+                     finished: np.ndarray) -> None:
     """The learned Q of the rows ``finished`` into ``Q_out`` (for Double Q-learning the mean of both tables)."""
     if finished.size:
         which = slot[finished]
